@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-PRESETS = {"default": 1.0, "long": 10.0, "smoke": None}
+PRESETS = {"default": 1.0, "long": 5.0, "smoke": None}
 
 
 def parse_env_kwargs(text):
@@ -50,16 +50,35 @@ def parse_env_kwargs(text):
     return out
 
 
+def parse_hyperparams(items):
+    """``--hyperparams`` items ``key:value`` -> dict; values are Python literals (strings kept otherwise)."""
+    import ast
+
+    out = {}
+    for item in items or []:
+        if ":" not in item:
+            raise SystemExit(f"train.py: error: --hyperparams item {item!r} is not key:value")
+        k, v = item.split(":", 1)
+        try:
+            out[k] = ast.literal_eval(v)
+        except (ValueError, SyntaxError):
+            out[k] = v  # e.g. policy_kwargs:"dict(...)" is evaluated by split_hyperparams
+    return out
+
+
 def build_parser():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--algo", default="ppo", choices=["ppo", "sac", "td3", "tqc"])
     p.add_argument("--env", default="ttb_env/TrainTrackBridge-v0")
     p.add_argument("--preset", default="default", choices=sorted(PRESETS),
-                   help="default: the YAML budget (~10 min on 2 cores); long: 10x; smoke: tiny (tests)")
+                   help="default: the YAML budget (~10 min on 2 cores); long: 5x; smoke: tiny (tests)")
     p.add_argument("--timesteps", type=int, help="total environment steps (overrides the preset)")
     p.add_argument("--n-envs", type=int, help="parallel environments (default from the YAML)")
     p.add_argument("--seed", type=int, default=0, help="training seed (training episodes use seeds < 1000)")
     p.add_argument("--env-kwargs", nargs="*", help="env keywords as JSON or key=value pairs")
+    p.add_argument("--hyperparams", nargs="*", metavar="KEY:VALUE",
+                   help="override YAML hyperparameters, rl-zoo3 style (values are Python literals), "
+                        "e.g. --hyperparams use_sde:True learning_rate:3e-4")
     p.add_argument("--out", help="output folder (default runs/<algo>-<env>-s<seed>)")
     p.add_argument("--resume", action="store_true", help="continue from the last checkpoint in --out")
     p.add_argument("--device", default="cpu", help="torch device (cpu, cuda, auto)")
@@ -100,7 +119,8 @@ def train(a) -> Path:
 
     torch.set_num_threads(1)
     env_kwargs = parse_env_kwargs(a.env_kwargs)
-    hp, n_envs, n_timesteps, norm_kwargs, noise = split_hyperparams(load_hyperparams(a.algo, a.env))
+    hp, n_envs, n_timesteps, norm_kwargs, noise = split_hyperparams(
+        {**load_hyperparams(a.algo, a.env), **parse_hyperparams(a.hyperparams)})
     if a.preset == "smoke":
         n_timesteps = 600
         hp.update({k: v for k, v in {"n_steps": 64, "batch_size": 32, "learning_starts": 100,

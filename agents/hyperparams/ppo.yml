@@ -1,7 +1,7 @@
 # rl-zoo3 format: `python -m rl_zoo3.train --gym-packages ttb_env --env <id> --algo ppo --conf-file agents/hyperparams/ppo.yml`
-# n_timesteps is the budget of `python train.py` (default preset, about 10 min on 2 cores); `--preset long` x10.
+# n_timesteps is the budget of `python train.py` (default preset, about 10 min on 2 cores); `--preset long` x5.
 ttb_env/TrainTrackBridge-v0: &ppo-default
-  n_envs: 2
+  n_envs: 1
   n_timesteps: !!float 2e5
   policy: 'MlpPolicy'
   normalize: "dict(norm_obs=True, norm_reward=True, gamma=0.9)"
@@ -15,6 +15,11 @@ ttb_env/TrainTrackBridge-v0: &ppo-default
   learning_rate: !!float 1e-3
   clip_range: 0.2
   ent_coef: 0.0
+  # generalized state-dependent exploration: noise held for 4 control steps (40 ms) instead of
+  # white noise every 10 ms, which shakes the car body by itself (held-out a_w after 60k steps:
+  # 0.026 m/s^2 with gSDE, 0.037 with white noise)
+  use_sde: True
+  sde_sample_freq: 4
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-0.5)"
 ttb_env/FullCarComfort-v0:
   <<: *ppo-default

@@ -257,7 +257,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         else:
             # tabulate wherever an axle can be while the solver evaluates its look-ahead chunk
             x_lo = -tr.l0 - self.base_scenario.train.length - 10.0
-            x_hi = self.scenario.bridge.lb + tr.l0 + v * CMSSolver.CHUNK * self.base_scenario.solver.dt + 10.0
+            x_hi = self._irr_x_hi(v)
             self.profile = IrregularityProfile.sample(
                 irr, np.random.default_rng(irr_seed), x_lo, x_hi,
                 wavelength_band=self._irr_band, n_components=self._irr_n, scale=self._irr_scale)
@@ -450,17 +450,32 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
             info["en1990_level"] = comfort.en1990_comfort_level(info["body_acc_peak"])
         return info
 
+    def _irr_x_hi(self, v):
+        """End [m] of the irregularity tabulation: the solver's look-ahead chunk at ``max(v, v_max)``
+        (the same grid every episode of the speed range, so its transform plan is reused)."""
+        bs = self.base_scenario
+        return bs.bridge.lb + bs.track.l0 + max(v, self.speed_range[1]) * CMSSolver.CHUNK * bs.solver.dt + 10.0
+
+    def en1990_sos(self):
+        """Second-order sections of the EN 1990 A2 deck-acceleration low-pass (4th-order Butterworth at
+        ``max(30 Hz, 1.5 f1, f3)``, capped at 0.45 of the sampling rate), designed once."""
+        if getattr(self, "_en_sos", None) is None:
+            from scipy.signal import butter
+
+            b = self.base_scenario.bridge
+            fc = min(max(30.0, 1.5 * b.frequency(1), b.frequency(3)), 0.45 * self.fs)
+            self._en_sos = butter(4, fc, fs=self.fs, output="sos")
+        return self._en_sos
+
     def _deck_acc_en1990(self) -> float:
         """Peak deck acceleration [m/s²] low-passed (4th-order Butterworth, causal) at EN 1990 A2's
         ``max(30 Hz, 1.5 f1, f3)`` (capped at 0.45 of the sampling rate)."""
-        from scipy.signal import butter, sosfilt
+        from scipy.signal import sosfilt
 
-        b = self.scenario.bridge
-        fc = min(max(30.0, 1.5 * b.frequency(1), b.frequency(3)), 0.45 * self.fs)
         rec = self._rec_deck[: min(self._rec_i, len(self._rec_deck))]
         if len(rec) < 8:
             return float(np.abs(rec).max()) if len(rec) else 0.0
-        return float(np.abs(sosfilt(butter(4, fc, fs=self.fs, output="sos"), rec, axis=0)).max())
+        return float(np.abs(sosfilt(self.en1990_sos(), rec, axis=0)).max())
 
     def recorded_body_acceleration(self):
         """Time [s], shape (n,), and car-body centre vertical acceleration [m/s²], shape (n, Nv), since reset."""

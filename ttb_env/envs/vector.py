@@ -60,6 +60,11 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         Solver kernel (see :class:`~ttb_env.solver.batched.BatchedCMSSolver`).
     shape_dx : float
         Node spacing of the tabulated shapes [m].
+    fused : bool
+        With the numba backend, run each control interval (commands, vehicle blocks, solver
+        steps, filter, metrics, rewards, observation) as one compiled call
+        (:mod:`ttb_env.envs.kernel`); ``False`` keeps the numpy bookkeeping around the compiled
+        solver steps (the reference it is tested against).
     **kwargs
         Any key of :func:`ttb_env.envs.config.default_config`, as for the single env.
     """
@@ -67,7 +72,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int = 1, render_mode=None, backend: str = "auto", shape_dx: float = 0.1,
-                 **kwargs):
+                 fused: bool = True, **kwargs):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs = {num_envs!r} is invalid: valid range is [1, inf)")
         if render_mode is not None:
@@ -125,6 +130,21 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         self.episode_irregularity = [None] * N
         self.episode_irregularity_seed = np.zeros(N, np.int64)
         self.closed = False
+        # compiled interval (numba backend): constants and scratch arrays
+        self.fused = bool(fused)
+        if s.backend == "numba" and self.fused:
+            from . import kernel
+
+            self._kcfg = kernel.config_vector(self.config, proto, (A_SCALE, RATE_SCALE, SPEED_SCALE, VEL_HP_HZ,
+                                                                   VEL_SCALE))
+            self._kctrl = np.asarray(self.ctrl_idx, np.int64)
+            self._kiz, self._kip = self._iz.astype(np.int64), self._ip.astype(np.int64)
+            self._ka = np.array(s._a)
+            self._kf0 = vm.loads(vm.k0)
+            self._kout = np.zeros((N, 9))
+            self._kcout = np.zeros((1, N, s.Na))
+            self._kxout = np.zeros((1, N, 2, s.Na))
+            self._kd3 = np.zeros((1, 1, 1))
 
     # ---------------------------------------------------------------- helpers
 
@@ -170,7 +190,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
             return None
         tr, bs = proto.base_scenario.track, proto.base_scenario
         x_lo = -tr.l0 - bs.train.length - 10.0
-        x_hi = bs.bridge.lb + tr.l0 + v * CMSSolver.CHUNK * bs.solver.dt + 10.0
+        x_hi = proto._irr_x_hi(v)
         p = IrregularityProfile.sample(irr, np.random.default_rng(irr_seed), x_lo, x_hi,
                                        wavelength_band=proto._irr_band, n_components=proto._irr_n,
                                        scale=proto._irr_scale)
@@ -184,6 +204,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
 
     def _visit_range(self, v):
         """Positions [m] the axles can reach in an episode at speed ``v`` (one env step of margin)."""
+        v = max(v, self.proto.speed_range[1])  # the same range every episode (one transform plan)
         return (self._x0 - self._d_last - 1.0,
                 self.proto.x_end_last + self._d_last + v * self.solver.dt * self.n_sub + 1.0)
 
@@ -357,14 +378,12 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         rec = self._rec_az[i, :nrec]
         wz = [comfort.sperling_wz(rec[:, j], self.fs) for j in range(self.Nv)] if len(rec) > 16 else [0.0]
         deck = self._rec_deck[i, :nrec]
-        b = self.proto.base_scenario.bridge
         if len(deck) < 8:
             en = float(np.abs(deck).max()) if len(deck) else 0.0
         else:
-            from scipy.signal import butter, sosfilt
+            from scipy.signal import sosfilt
 
-            fc = min(max(30.0, 1.5 * b.frequency(1), b.frequency(3)), 0.45 * self.fs)
-            en = float(np.abs(sosfilt(butter(4, fc, fs=self.fs, output="sos"), deck, axis=0)).max())
+            en = float(np.abs(sosfilt(self.proto.en1990_sos(), deck, axis=0)).max())
         peak = float(self._peak_az[i].max())
         return float(max(wz)), en, comfort.en1990_comfort_level(peak)
 
@@ -399,6 +418,64 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         return self._obs.copy(), _masked(info, mask)
 
     def _step_core(self, actions, active):
+        """Step the ``active`` sub-envs: the compiled interval (numba backend) or the numpy path."""
+        if self.solver.backend == "numba" and self.fused:
+            return self._step_core_fused(actions, active)
+        return self._step_core_numpy(actions, active)
+
+    def _step_core_fused(self, actions, active):
+        """:meth:`_step_core_numpy` as one compiled call (:func:`ttb_env.envs.kernel.interval`)."""
+        from .kernel import interval
+
+        N, s = self.num_envs, self.solver
+        a = np.asarray(actions, dtype=np.float64).reshape(N, -1)
+        if a.shape[1:] != self.single_action_space.shape:
+            raise ValueError(f"actions shape {np.shape(actions)} is invalid: expected "
+                             f"{(N,) + self.single_action_space.shape}")
+        if not np.all(np.isfinite(a[active])):
+            raise ValueError("actions are invalid: every command must be finite, in [-1, 1]")
+        clipped = np.where(active, np.count_nonzero(np.abs(a) > 1.0, axis=1), 0)
+        tab, irr, blk = s.table, s.irr, s._blocks
+        out = self._kout
+        interval(active, a, self.n_sub, self._kcfg, self._kctrl, self._kiz, self._kip, self._rows_b,
+                 self._filt.sos,
+                 s.q, s.qd, s.qdd, s.step_index, s.speed, s.x0, s.t_start, s.d, s.dt, self._ka, s.ramp,
+                 s.window[0], s.window[1], tab.D, s.Z_nodes, tab.x, tab.h, tab.tb.l0, tab.tb.lb, tab.hL, tab.hB,
+                 tab.nL, tab.nBr, s.T_M, s.T_C, s.vehicle.M_i, s.m_a,
+                 blk["Kii"], blk["Kia"], blk["Kaa"], blk["Cii"], blk["Cia"], blk["Caa"], blk["fi0"], blk["fa0"],
+                 blk["Aii_inv"], blk["R"], blk["RAi"], blk["Wg"], blk["Wgd"],
+                 irr.C, irr.xb, irr.n_int, irr.x_first, irr.step, irr.active,
+                 s.k, s.c, s.vehicle.B, self._k0, self._c0, s.vehicle.delta_s, self._kf0,
+                 self._u, self._fz, self._v_est, self._sum_az2, self._sum_aw2, self._peak_az,
+                 self._bridge_acc_peak, self._bridge_disp_peak, self._min_contact, self._max_stroke,
+                 self._effort_sum, self._elapsed, self._n_clipped, self._rec_i, self._n_tot, self._rec_az,
+                 self._rec_deck, self._kcout, self._kxout, self._kd3, self._obs, out)
+        s._rows_cache = None
+        self._k_now[active], self._c_now[active] = s.k[active], s.c[active]
+        reward = out[:, 0].copy()
+        violation, done = out[:, 5] > 0.5, out[:, 8] > 0.5
+        info = self._base_info(out[:, 1].copy(), out[:, 2].copy(), out[:, 3].copy(), out[:, 4].copy())
+        info.update(clipped=clipped.astype(np.int64), safety_violation=violation, lift_off=out[:, 6] > 0.5,
+                    over_stroke=out[:, 7] > 0.5)
+        info = _masked(info, active)
+        self._final_infos(info, np.flatnonzero(active & done))
+        return reward, done & active, info
+
+    def _final_infos(self, info, fin):
+        """Add the last step's metrics of the sub-envs ``fin`` to ``info``."""
+        if not len(fin):
+            return
+        N = self.num_envs
+        wz = np.zeros(N)
+        en = np.zeros(N)
+        lvl = np.full(N, None, dtype=object)
+        for i in fin:
+            wz[i], en[i], lvl[i] = self._final_info(i)
+        fm = np.zeros(N, bool)
+        fm[fin] = True
+        info.update(_masked({"sperling_wz": wz, "bridge_acc_peak_en1990": en, "en1990_level": lvl}, fm))
+
+    def _step_core_numpy(self, actions, active):
         """Step the ``active`` sub-envs (the others are advanced too but their results are discarded)."""
         N, cfg, s = self.num_envs, self.config, self.solver
         a = np.asarray(actions, dtype=np.float64).reshape(N, -1)
@@ -474,16 +551,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         obs[~safe] = 0.0
         self._obs = np.where(active[:, None], obs, self._obs)
         info = _masked(info, active)
-        fin = np.flatnonzero(active & done)
-        if len(fin):
-            wz = np.zeros(N)
-            en = np.zeros(N)
-            lvl = np.full(N, None, dtype=object)
-            for i in fin:
-                wz[i], en[i], lvl[i] = self._final_info(i)
-            fm = np.zeros(N, bool)
-            fm[fin] = True
-            info.update(_masked({"sperling_wz": wz, "bridge_acc_peak_en1990": en, "en1990_level": lvl}, fm))
+        self._final_infos(info, np.flatnonzero(active & done))
         return reward, done & active, info
 
     def step(self, actions):

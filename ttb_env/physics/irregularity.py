@@ -67,12 +67,13 @@ Derivatives are analytic: ``r' = -sum A_k Omega_k sin(...)``,
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 
 import numpy as np
 from scipy.interpolate import CubicSpline
-from scipy.signal import czt
+from scipy.signal import CZT
 
 __all__ = [
     "GERMAN_A_V",
@@ -346,6 +347,13 @@ class ZeroProfile:
 zero_profile = ZeroProfile()
 
 
+@functools.lru_cache(maxsize=32)
+def _czt_plan(n_in: int, m: int, w: complex):
+    """A reusable ``scipy.signal.CZT`` plan (its set-up, ~1 ms for 2000 x 20 000, is most of the
+    cost of one transform; environments tabulate every episode's profile on the same grid)."""
+    return CZT(n_in, m=m, w=w, a=1.0)
+
+
 class IrregularityProfile:
     """One sample of a vertical irregularity profile ``r(x)`` (positive downwards).
 
@@ -552,7 +560,7 @@ class IrregularityProfile:
         d_om = self._d_omega
         k = np.arange(om.size)
         d = self.amplitude * np.exp(1j * (self.phase + k * d_om * x0))
-        inner = czt(d, m=n, w=np.exp(1j * d_om * h), a=1.0)
+        inner = _czt_plan(om.size, n, complex(np.exp(1j * d_om * h)))(d)
         xj = x0 + h * np.arange(n)
         return np.real(np.exp(1j * om[0] * xj) * inner)
 

@@ -755,11 +755,16 @@ class BatchedCMSSolver:
 # steps at once, so that env's data stay in cache), compiled by numba when it imports.
 # Without numba the functions below stay plain Python and are never called.
 
+#: LLVM fast-math flags of the compiled kernels: reassociation and fused multiply-add let the
+#: dot products over modes vectorise (AVX2/AVX-512); no "nnan"/"ninf", so non-finite states are
+#: still detected.  Changes results at round-off level only (tested against numpy to 1e-11).
+FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
+
 try:  # pragma: no cover - exercised when numba is installed
     import numba as _numba
 
     def _jit(parallel=False):
-        return _numba.njit(cache=True, fastmath=False, parallel=parallel, nogil=True)
+        return _numba.njit(cache=True, fastmath=FASTMATH, parallel=parallel, nogil=True)
 
     _prange = _numba.prange
 except Exception:  # pragma: no cover
@@ -772,18 +777,8 @@ except Exception:  # pragma: no cover
 
 
 @_jit()
-def _nb_env(e, n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
-            D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, Mi, m_a,
-            Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
-            irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x):
-    nB = D.shape[2]
-    Na = d.shape[0]
-    Nv = Kii.shape[1]
-    ni = Kii.shape[2]
-    na = Kaa.shape[2]
-    n = q.shape[1]
-    n_int = th.shape[0]
-    a0, a1, a2, a3, a4, a5 = a[0], a[1], a[2], a[3], a[4], a[5]
+def _nb_workspace(Na, nB, n, ni, Nv):
+    """Scratch arrays of :func:`_nb_env_step` (allocated once per call of the stepping loops)."""
     G = np.empty((Na, nB))
     Gd = np.empty((Na, nB))
     Gdd = np.empty((Na, nB))
@@ -809,253 +804,290 @@ def _nb_env(e, n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ra
     GdxB = np.empty(Na)
     back = np.empty(ni)
     wt = np.empty(6)
+    return (G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt)
+
+
+@_jit()
+def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
+                 D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, Mi, m_a,
+                 Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
+                 irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x):
+    """Step ``s`` (index into the history outputs) of env ``e``: one Newmark step, the
+    algorithm of ``BatchedCMSSolver._step_numpy`` for one env; ``work`` from :func:`_nb_workspace`."""
+    nB = D.shape[2]
+    Na = d.shape[0]
+    Nv = Kii.shape[1]
+    ni = Kii.shape[2]
+    na = Kaa.shape[2]
+    n = q.shape[1]
+    n_int = th.shape[0]
+    a0, a1, a2, a3, a4, a5 = a[0], a[1], a[2], a[3], a[4], a[5]
+    G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt = work
     v = speed[e]
-    for s in range(n_steps):
-        k = step_index[e] + 1
-        t = t_start[e] + dt * k
-        # ---- axle rows by quintic Hermite interpolation, irregularity by its spline
-        for ax in range(Na):
-            x = x0[e] + v * t - d[ax]
-            if x < 0.0:
-                f = (x + l0) / hL
-            elif x < lb:
-                f = nL + x / hB
+    k = step_index[e] + 1
+    t = t_start[e] + dt * k
+    # ---- axle rows by quintic Hermite interpolation, irregularity by its spline
+    for ax in range(Na):
+        x = x0[e] + v * t - d[ax]
+        if x < 0.0:
+            f = (x + l0) / hL
+        elif x < lb:
+            f = nL + x / hB
+        else:
+            f = nL + nBr + (x - lb) / hL
+        i = int(np.floor(f))
+        if i < 0:
+            i = 0
+        elif i > n_int - 1:
+            i = n_int - 1
+        h = th[i]
+        tl = (x - tx[i]) / h
+        t2 = tl * tl
+        t3 = t2 * tl
+        t4 = t3 * tl
+        t5 = t4 * tl
+        on = 1.0 if (x >= wlo and x <= whi and x >= -l0 and x <= lb + l0) else 0.0
+        wt[0] = on * (1.0 - 10.0 * t3 + 15.0 * t4 - 6.0 * t5)
+        wt[1] = on * (h * (tl - 6.0 * t3 + 8.0 * t4 - 3.0 * t5))
+        wt[2] = on * (h * h * 0.5 * (t2 - 3.0 * t3 + 3.0 * t4 - t5))
+        wt[3] = on * (10.0 * t3 - 15.0 * t4 + 6.0 * t5)
+        wt[4] = on * (h * (-4.0 * t3 + 7.0 * t4 - 3.0 * t5))
+        wt[5] = on * (h * h * 0.5 * (t3 - 2.0 * t4 + t5))
+        for j in range(nB):
+            g0 = wt[0] * D[i, 0, j] + wt[1] * D[i, 1, j] + wt[2] * D[i, 2, j] + \
+                wt[3] * D[i + 1, 0, j] + wt[4] * D[i + 1, 1, j] + wt[5] * D[i + 1, 2, j]
+            g1 = wt[0] * D[i, 1, j] + wt[1] * D[i, 2, j] + wt[2] * D[i, 3, j] + \
+                wt[3] * D[i + 1, 1, j] + wt[4] * D[i + 1, 2, j] + wt[5] * D[i + 1, 3, j]
+            g2 = wt[0] * D[i, 2, j] + wt[1] * D[i, 3, j] + wt[2] * D[i, 4, j] + \
+                wt[3] * D[i + 1, 2, j] + wt[4] * D[i + 1, 3, j] + wt[5] * D[i + 1, 4, j]
+            G[ax, j] = g0
+            Gd[ax, j] = v * g1
+            Gdd[ax, j] = v * v * g2
+            Z[ax, j] = wt[0] * Zn[i, 0, j] + wt[1] * Zn[i, 1, j] + wt[2] * Zn[i, 2, j] + \
+                wt[3] * Zn[i + 1, 0, j] + wt[4] * Zn[i + 1, 1, j] + wt[5] * Zn[i + 1, 2, j]
+        if irract[e]:
+            m = irrn[e]
+            jj = int(np.floor((x - irrx0[e]) / irrh[e]))
+            if jj < 0:
+                jj = 0
+            elif jj > m - 1:
+                jj = m - 1
+            for _ in range(3):
+                if x < irrxb[e, jj] and jj > 0:
+                    jj -= 1
+                elif x >= irrxb[e, jj + 1] and jj < m - 1:
+                    jj += 1
+            sl = x - irrxb[e, jj]
+            c3, c2, c1, c0 = irrC[e, jj, 0], irrC[e, jj, 1], irrC[e, jj, 2], irrC[e, jj, 3]
+            s2 = sl * sl
+            rv = c0 + c1 * sl + c2 * s2 + c3 * (s2 * sl)
+            r1 = v * (c1 + c2 * sl * 2.0 + c3 * s2 * 3.0)
+            r2 = v * v * (c2 * 2.0 + c3 * sl * 6.0)
+            if ramp > 0.0:
+                tt = t - t_start[e]
+                tau = min(max(tt, 0.0), ramp)
+                om = np.pi / (2.0 * ramp)
+                s0 = np.sin(om * tau) ** 2
+                s1 = om * np.sin(2 * om * tau) if tt < ramp else 0.0
+                sg = 2 * om * om * np.cos(2 * om * tau) if tt < ramp else 0.0
+                r[ax] = s0 * rv
+                rd[ax] = s0 * r1 + s1 * rv
+                rdd[ax] = s0 * r2 + 2 * s1 * r1 + sg * rv
             else:
-                f = nL + nBr + (x - lb) / hL
-            i = int(np.floor(f))
-            if i < 0:
-                i = 0
-            elif i > n_int - 1:
-                i = n_int - 1
-            h = th[i]
-            tl = (x - tx[i]) / h
-            t2 = tl * tl
-            t3 = t2 * tl
-            t4 = t3 * tl
-            t5 = t4 * tl
-            on = 1.0 if (x >= wlo and x <= whi and x >= -l0 and x <= lb + l0) else 0.0
-            wt[0] = on * (1.0 - 10.0 * t3 + 15.0 * t4 - 6.0 * t5)
-            wt[1] = on * (h * (tl - 6.0 * t3 + 8.0 * t4 - 3.0 * t5))
-            wt[2] = on * (h * h * 0.5 * (t2 - 3.0 * t3 + 3.0 * t4 - t5))
-            wt[3] = on * (10.0 * t3 - 15.0 * t4 + 6.0 * t5)
-            wt[4] = on * (h * (-4.0 * t3 + 7.0 * t4 - 3.0 * t5))
-            wt[5] = on * (h * h * 0.5 * (t3 - 2.0 * t4 + t5))
+                r[ax] = rv
+                rd[ax] = r1
+                rdd[ax] = r2
+        else:
+            r[ax] = 0.0
+            rd[ax] = 0.0
+            rdd[ax] = 0.0
+    # ---- Newmark predictors
+    for j in range(n):
+        u[j] = a0 * q[e, j] + a2 * qd[e, j] + a3 * qdd[e, j]
+        w[j] = a1 * q[e, j] + a4 * qd[e, j] + a5 * qdd[e, j]
+    for ax in range(Na):
+        s_gw = 0.0
+        s_gu = 0.0
+        s_gdw = 0.0
+        for j in range(nB):
+            s_gw += G[ax, j] * w[j]
+            s_gu += G[ax, j] * u[j]
+            s_gdw += Gd[ax, j] * w[j]
+        Gw[ax] = s_gw
+        GuB[ax] = s_gu
+        GdwB[ax] = s_gdw
+    # ---- vehicle elimination, per vehicle
+    for jv in range(Nv):
+        oa = jv * na
+        oi = nB + jv * ni
+        for ka in range(na):
+            acc = fa0[e, jv, ka]
+            for kb in range(na):
+                acc += Caa[e, jv, ka, kb] * Gw[oa + kb] - Kaa[e, jv, ka, kb] * r[oa + kb] \
+                    - Caa[e, jv, ka, kb] * rd[oa + kb]
+            for ki in range(ni):
+                acc += Cia[e, jv, ki, ka] * w[oi + ki]
+            acc += m_a[ka] * (GuB[oa + ka] + 2.0 * GdwB[oa + ka] - rdd[oa + ka])
+            za[oa + ka] = acc
+        for ki in range(ni):
+            acc = fi0[e, jv, ki]
+            for kj in range(ni):
+                acc += Mi[ki, kj] * u[oi + kj] + Cii[e, jv, ki, kj] * w[oi + kj]
+            for ka in range(na):
+                acc += Cia[e, jv, ki, ka] * Gw[oa + ka] - Kia[e, jv, ki, ka] * r[oa + ka] \
+                    - Cia[e, jv, ki, ka] * rd[oa + ka]
+            bi[ki] = acc
+        for ki in range(ni):
+            acc = 0.0
+            for kj in range(ni):
+                acc += Aii_inv[e, jv, ki, kj] * bi[kj]
+            yi[jv * ni + ki] = acc
+        for ka in range(na):
+            acc = za[oa + ka]
+            for ki in range(ni):
+                acc -= RAi[e, jv, ka, ki] * bi[ki]
+            zeta[oa + ka] = acc
+        # W rows of this vehicle
+        for ka in range(na):
             for j in range(nB):
-                g0 = wt[0] * D[i, 0, j] + wt[1] * D[i, 1, j] + wt[2] * D[i, 2, j] + \
-                    wt[3] * D[i + 1, 0, j] + wt[4] * D[i + 1, 1, j] + wt[5] * D[i + 1, 2, j]
-                g1 = wt[0] * D[i, 1, j] + wt[1] * D[i, 2, j] + wt[2] * D[i, 3, j] + \
-                    wt[3] * D[i + 1, 1, j] + wt[4] * D[i + 1, 2, j] + wt[5] * D[i + 1, 3, j]
-                g2 = wt[0] * D[i, 2, j] + wt[1] * D[i, 3, j] + wt[2] * D[i, 4, j] + \
-                    wt[3] * D[i + 1, 2, j] + wt[4] * D[i + 1, 3, j] + wt[5] * D[i + 1, 4, j]
-                G[ax, j] = g0
-                Gd[ax, j] = v * g1
-                Gdd[ax, j] = v * v * g2
-                Z[ax, j] = wt[0] * Zn[i, 0, j] + wt[1] * Zn[i, 1, j] + wt[2] * Zn[i, 2, j] + \
-                    wt[3] * Zn[i + 1, 0, j] + wt[4] * Zn[i + 1, 1, j] + wt[5] * Zn[i + 1, 2, j]
-            if irract[e]:
-                m = irrn[e]
-                jj = int(np.floor((x - irrx0[e]) / irrh[e]))
-                if jj < 0:
-                    jj = 0
-                elif jj > m - 1:
-                    jj = m - 1
-                for _ in range(3):
-                    if x < irrxb[e, jj] and jj > 0:
-                        jj -= 1
-                    elif x >= irrxb[e, jj + 1] and jj < m - 1:
-                        jj += 1
-                sl = x - irrxb[e, jj]
-                c3, c2, c1, c0 = irrC[e, jj, 0], irrC[e, jj, 1], irrC[e, jj, 2], irrC[e, jj, 3]
-                s2 = sl * sl
-                rv = c0 + c1 * sl + c2 * s2 + c3 * (s2 * sl)
-                r1 = v * (c1 + c2 * sl * 2.0 + c3 * s2 * 3.0)
-                r2 = v * v * (c2 * 2.0 + c3 * sl * 6.0)
-                if ramp > 0.0:
-                    tt = t - t_start[e]
-                    tau = min(max(tt, 0.0), ramp)
-                    om = np.pi / (2.0 * ramp)
-                    s0 = np.sin(om * tau) ** 2
-                    s1 = om * np.sin(2 * om * tau) if tt < ramp else 0.0
-                    sg = 2 * om * om * np.cos(2 * om * tau) if tt < ramp else 0.0
-                    r[ax] = s0 * rv
-                    rd[ax] = s0 * r1 + s1 * rv
-                    rdd[ax] = s0 * r2 + 2 * s1 * r1 + sg * rv
-                else:
-                    r[ax] = rv
-                    rd[ax] = r1
-                    rdd[ax] = r2
-            else:
-                r[ax] = 0.0
-                rd[ax] = 0.0
-                rdd[ax] = 0.0
-        # ---- Newmark predictors
+                acc = m_a[ka] * Gdd[oa + ka, j]
+                for kb in range(na):
+                    acc += Wg[e, jv, ka, kb] * G[oa + kb, j] + Wgd[e, jv, ka, kb] * Gd[oa + kb, j]
+                W[oa + ka, j] = acc
+    # ---- track: y0 = T_M uB + T_C wB + Z^T zeta
+    for j in range(nB):
+        acc = 0.0
+        for l in range(nB):
+            acc += T_M[j, l] * u[l] + T_C[j, l] * w[l]
+        y0[j] = acc
+    for ax in range(Na):
+        zt = zeta[ax]
+        for j in range(nB):
+            y0[j] += Z[ax, j] * zt
+    # ---- Woodbury capacitance system (Na x Na), Gaussian elimination with partial pivoting
+    for aa in range(Na):
+        acc = 0.0
+        for j in range(nB):
+            acc += W[aa, j] * y0[j]
+        rhs[aa] = acc
+        for bb in range(Na):
+            acc = 0.0
+            for j in range(nB):
+                acc += W[aa, j] * Z[bb, j]
+            small[aa, bb] = acc + (1.0 if aa == bb else 0.0)
+    for c in range(Na):
+        p = c
+        best = abs(small[c, c])
+        for rr in range(c + 1, Na):
+            if abs(small[rr, c]) > best:
+                best = abs(small[rr, c])
+                p = rr
+        if p != c:
+            for cc in range(Na):
+                tmp = small[c, cc]
+                small[c, cc] = small[p, cc]
+                small[p, cc] = tmp
+            tmp = rhs[c]
+            rhs[c] = rhs[p]
+            rhs[p] = tmp
+        piv = small[c, c]
+        for rr in range(c + 1, Na):
+            fct = small[rr, c] / piv
+            if fct != 0.0:
+                for cc in range(c + 1, Na):
+                    small[rr, cc] -= fct * small[c, cc]
+                rhs[rr] -= fct * rhs[c]
+    for c in range(Na - 1, -1, -1):
+        acc = rhs[c]
+        for cc in range(c + 1, Na):
+            acc -= small[c, cc] * rhs[cc]
+        rhs[c] = acc / small[c, c]
+    for j in range(nB):
+        acc = y0[j]
+        for ax in range(Na):
+            acc -= Z[ax, j] * rhs[ax]
+        q1[j] = acc
+    for ax in range(Na):
+        s_g = 0.0
+        s_gd = 0.0
+        for j in range(nB):
+            s_g += G[ax, j] * q1[j]
+            s_gd += Gd[ax, j] * q1[j]
+        GxB[ax] = s_g
+        GdxB[ax] = s_gd
+    for jv in range(Nv):
+        oa = jv * na
+        for ki in range(ni):
+            acc = 0.0
+            for ka in range(na):
+                acc += Rm[e, jv, ka, ki] * GxB[oa + ka] + Cia[e, jv, ki, ka] * GdxB[oa + ka]
+            back[ki] = acc
+        for ki in range(ni):
+            acc = yi[jv * ni + ki]
+            for kj in range(ni):
+                acc -= Aii_inv[e, jv, ki, kj] * back[kj]
+            q1[nB + jv * ni + ki] = acc
+    # ---- Newmark update
+    for j in range(n):
+        qdd1 = a0 * (q1[j] - q[e, j]) - a2 * qd[e, j] - a3 * qdd[e, j]
+        qd[e, j] = qd[e, j] + dt * (0.5 * qdd[e, j] + 0.5 * qdd1)
+        qdd[e, j] = qdd1
+        q[e, j] = q1[j]
+    step_index[e] = k
+    if want_q:
         for j in range(n):
-            u[j] = a0 * q[e, j] + a2 * qd[e, j] + a3 * qdd[e, j]
-            w[j] = a1 * q[e, j] + a4 * qd[e, j] + a5 * qdd[e, j]
-        for ax in range(Na):
-            s_gw = 0.0
-            s_gu = 0.0
-            s_gdw = 0.0
-            for j in range(nB):
-                s_gw += G[ax, j] * w[j]
-                s_gu += G[ax, j] * u[j]
-                s_gdw += Gd[ax, j] * w[j]
-            Gw[ax] = s_gw
-            GuB[ax] = s_gu
-            GdwB[ax] = s_gdw
-        # ---- vehicle elimination, per vehicle
+            qout[s, e, j] = q[e, j]
+    if want_a:
+        for j in range(n):
+            aout[s, e, j] = qdd[e, j]
+    if want_c or want_x:  # axle state and contact forces (Eq. 21) with the new state and rows
         for jv in range(Nv):
             oa = jv * na
             oi = nB + jv * ni
             for ka in range(na):
-                acc = fa0[e, jv, ka]
+                ax = oa + ka
+                sg = 0.0
+                sgd = 0.0
+                sgdd = 0.0
+                for j in range(nB):
+                    sg += G[ax, j] * q[e, j]
+                    sgd += Gd[ax, j] * q[e, j] + G[ax, j] * qd[e, j]
+                    sgdd += Gdd[ax, j] * q[e, j] + 2.0 * Gd[ax, j] * qd[e, j] + G[ax, j] * qdd[e, j]
+                GxB[ax] = sg + r[ax]
+                GdxB[ax] = sgd + rd[ax]
+                rhs[ax] = sgdd + rdd[ax]
+                if want_x:
+                    xout[s, e, 0, ax] = GxB[ax]
+                    xout[s, e, 1, ax] = GdxB[ax]
+            if not want_c:
+                continue
+            for ka in range(na):
+                ax = oa + ka
+                acc = fa0[e, jv, ka] - m_a[ka] * rhs[ax]
+                for ki in range(ni):
+                    acc -= Cia[e, jv, ki, ka] * qd[e, oi + ki] + Kia[e, jv, ki, ka] * q[e, oi + ki]
                 for kb in range(na):
-                    acc += Caa[e, jv, ka, kb] * Gw[oa + kb] - Kaa[e, jv, ka, kb] * r[oa + kb] \
-                        - Caa[e, jv, ka, kb] * rd[oa + kb]
-                for ki in range(ni):
-                    acc += Cia[e, jv, ki, ka] * w[oi + ki]
-                acc += m_a[ka] * (GuB[oa + ka] + 2.0 * GdwB[oa + ka] - rdd[oa + ka])
-                za[oa + ka] = acc
-            for ki in range(ni):
-                acc = fi0[e, jv, ki]
-                for kj in range(ni):
-                    acc += Mi[ki, kj] * u[oi + kj] + Cii[e, jv, ki, kj] * w[oi + kj]
-                for ka in range(na):
-                    acc += Cia[e, jv, ki, ka] * Gw[oa + ka] - Kia[e, jv, ki, ka] * r[oa + ka] \
-                        - Cia[e, jv, ki, ka] * rd[oa + ka]
-                bi[ki] = acc
-            for ki in range(ni):
-                acc = 0.0
-                for kj in range(ni):
-                    acc += Aii_inv[e, jv, ki, kj] * bi[kj]
-                yi[jv * ni + ki] = acc
-            for ka in range(na):
-                acc = za[oa + ka]
-                for ki in range(ni):
-                    acc -= RAi[e, jv, ka, ki] * bi[ki]
-                zeta[oa + ka] = acc
-            # W rows of this vehicle
-            for ka in range(na):
-                for j in range(nB):
-                    acc = m_a[ka] * Gdd[oa + ka, j]
-                    for kb in range(na):
-                        acc += Wg[e, jv, ka, kb] * G[oa + kb, j] + Wgd[e, jv, ka, kb] * Gd[oa + kb, j]
-                    W[oa + ka, j] = acc
-        # ---- track: y0 = T_M uB + T_C wB + Z^T zeta
-        for j in range(nB):
-            acc = 0.0
-            for l in range(nB):
-                acc += T_M[j, l] * u[l] + T_C[j, l] * w[l]
-            y0[j] = acc
-        for ax in range(Na):
-            zt = zeta[ax]
-            for j in range(nB):
-                y0[j] += Z[ax, j] * zt
-        # ---- Woodbury capacitance system (Na x Na), Gaussian elimination with partial pivoting
-        for aa in range(Na):
-            acc = 0.0
-            for j in range(nB):
-                acc += W[aa, j] * y0[j]
-            rhs[aa] = acc
-            for bb in range(Na):
-                acc = 0.0
-                for j in range(nB):
-                    acc += W[aa, j] * Z[bb, j]
-                small[aa, bb] = acc + (1.0 if aa == bb else 0.0)
-        for c in range(Na):
-            p = c
-            best = abs(small[c, c])
-            for rr in range(c + 1, Na):
-                if abs(small[rr, c]) > best:
-                    best = abs(small[rr, c])
-                    p = rr
-            if p != c:
-                for cc in range(Na):
-                    tmp = small[c, cc]
-                    small[c, cc] = small[p, cc]
-                    small[p, cc] = tmp
-                tmp = rhs[c]
-                rhs[c] = rhs[p]
-                rhs[p] = tmp
-            piv = small[c, c]
-            for rr in range(c + 1, Na):
-                fct = small[rr, c] / piv
-                if fct != 0.0:
-                    for cc in range(c + 1, Na):
-                        small[rr, cc] -= fct * small[c, cc]
-                    rhs[rr] -= fct * rhs[c]
-        for c in range(Na - 1, -1, -1):
-            acc = rhs[c]
-            for cc in range(c + 1, Na):
-                acc -= small[c, cc] * rhs[cc]
-            rhs[c] = acc / small[c, c]
-        for j in range(nB):
-            acc = y0[j]
-            for ax in range(Na):
-                acc -= Z[ax, j] * rhs[ax]
-            q1[j] = acc
-        for ax in range(Na):
-            s_g = 0.0
-            s_gd = 0.0
-            for j in range(nB):
-                s_g += G[ax, j] * q1[j]
-                s_gd += Gd[ax, j] * q1[j]
-            GxB[ax] = s_g
-            GdxB[ax] = s_gd
-        for jv in range(Nv):
-            oa = jv * na
-            for ki in range(ni):
-                acc = 0.0
-                for ka in range(na):
-                    acc += Rm[e, jv, ka, ki] * GxB[oa + ka] + Cia[e, jv, ki, ka] * GdxB[oa + ka]
-                back[ki] = acc
-            for ki in range(ni):
-                acc = yi[jv * ni + ki]
-                for kj in range(ni):
-                    acc -= Aii_inv[e, jv, ki, kj] * back[kj]
-                q1[nB + jv * ni + ki] = acc
-        # ---- Newmark update
-        for j in range(n):
-            qdd1 = a0 * (q1[j] - q[e, j]) - a2 * qd[e, j] - a3 * qdd[e, j]
-            qd[e, j] = qd[e, j] + dt * (0.5 * qdd[e, j] + 0.5 * qdd1)
-            qdd[e, j] = qdd1
-            q[e, j] = q1[j]
-        step_index[e] = k
-        if want_q:
-            for j in range(n):
-                qout[s, e, j] = q[e, j]
-        if want_a:
-            for j in range(n):
-                aout[s, e, j] = qdd[e, j]
-        if want_c or want_x:  # axle state and contact forces (Eq. 21) with the new state and rows
-            for jv in range(Nv):
-                oa = jv * na
-                oi = nB + jv * ni
-                for ka in range(na):
-                    ax = oa + ka
-                    sg = 0.0
-                    sgd = 0.0
-                    sgdd = 0.0
-                    for j in range(nB):
-                        sg += G[ax, j] * q[e, j]
-                        sgd += Gd[ax, j] * q[e, j] + G[ax, j] * qd[e, j]
-                        sgdd += Gdd[ax, j] * q[e, j] + 2.0 * Gd[ax, j] * qd[e, j] + G[ax, j] * qdd[e, j]
-                    GxB[ax] = sg + r[ax]
-                    GdxB[ax] = sgd + rd[ax]
-                    rhs[ax] = sgdd + rdd[ax]
-                    if want_x:
-                        xout[s, e, 0, ax] = GxB[ax]
-                        xout[s, e, 1, ax] = GdxB[ax]
-                if not want_c:
-                    continue
-                for ka in range(na):
-                    ax = oa + ka
-                    acc = fa0[e, jv, ka] - m_a[ka] * rhs[ax]
-                    for ki in range(ni):
-                        acc -= Cia[e, jv, ki, ka] * qd[e, oi + ki] + Kia[e, jv, ki, ka] * q[e, oi + ki]
-                    for kb in range(na):
-                        acc -= Caa[e, jv, ka, kb] * GdxB[oa + kb] + Kaa[e, jv, ka, kb] * GxB[oa + kb]
-                    cout[s, e, ka + oa] = acc
+                    acc -= Caa[e, jv, ka, kb] * GdxB[oa + kb] + Kaa[e, jv, ka, kb] * GxB[oa + kb]
+                cout[s, e, ka + oa] = acc
+
+
+@_jit()
+def _nb_env(e, n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
+            D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, Mi, m_a,
+            Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
+            irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x):
+    """``n_steps`` Newmark steps of env ``e`` (scratch allocated once)."""
+    nB = D.shape[2]
+    Na = d.shape[0]
+    Nv = Kii.shape[1]
+    ni = Kii.shape[2]
+    n = q.shape[1]
+    work = _nb_workspace(Na, nB, n, ni, Nv)
+    for s in range(n_steps):
+        _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
+                     D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, Mi, m_a,
+                     Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
+                     irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x)
 
 
 @_jit()

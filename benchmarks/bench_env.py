@@ -4,8 +4,9 @@
 
 Every figure is env steps per second (all sub-envs together) with uniformly random
 actions, autoresets included, measured for ``--duration`` seconds after a warm-up, and
-given as a ratio to the single-env baseline measured in the same run (the machine may
-be shared: compare ratios, not absolute figures, across runs).  Memory per env is what
+given as a ratio to the plain baseline measured in the same run: the single env with
+``backend="exact"`` (analytic shapes, ``CMSSolver``, numpy bookkeeping).  The machine may be
+shared: compare ratios, not absolute figures, across runs.  Memory per env is what
 ``tracemalloc`` sees allocated by building and resetting the env(s) (numpy arrays included),
 divided by the env count.
 """
@@ -40,13 +41,14 @@ def _timed(step, duration):
             return n / el
 
 
-def bench_single(env_id, duration):
+def bench_single(env_id, duration, backend="exact"):
     import gymnasium as gym
 
     import tracemalloc
 
+    env = gym.make(env_id, backend=backend).unwrapped  # compiles / loads the kernel outside the trace
     tracemalloc.start()
-    env = gym.make(env_id).unwrapped
+    env = gym.make(env_id, backend=backend).unwrapped
     env.reset(seed=0)
     mem = tracemalloc.get_traced_memory()[0] / 2**20
     tracemalloc.stop()
@@ -89,7 +91,7 @@ def bench_sb3(env_id, n, kind, duration):
         venv.close()
 
 
-def bench_batched(env_id, n, duration, backend="auto"):
+def bench_batched(env_id, n, duration, backend="auto", fused=True):
     import gymnasium as gym
 
     from ttb_env.envs.vector import TrainTrackBridgeVectorEnv
@@ -99,7 +101,7 @@ def bench_batched(env_id, n, duration, backend="auto"):
     gc.collect()
     tracemalloc.start()
     t0 = time.perf_counter()
-    venv = TrainTrackBridgeVectorEnv(n, backend=backend, **gym.spec(env_id).kwargs)
+    venv = TrainTrackBridgeVectorEnv(n, backend=backend, fused=fused, **gym.spec(env_id).kwargs)
     venv.reset(seed=0)
     t_reset = time.perf_counter() - t0
     mem = tracemalloc.get_traced_memory()[0] / 2**20 / n  # includes the shared tables, spread over n
@@ -112,7 +114,8 @@ def bench_batched(env_id, n, duration, backend="auto"):
         return n
 
     rate = _timed(step, duration)
-    out = dict(rate=rate, mem_mb_per_env=mem, build_reset_s=t_reset, backend=venv.solver.backend)
+    kind = venv.solver.backend + (", fused" if fused and venv.solver.backend == "numba" else "")
+    out = dict(rate=rate, mem_mb_per_env=mem, build_reset_s=t_reset, backend=kind)
     venv.close()
     gc.collect()
     return out
@@ -126,6 +129,8 @@ def main(argv=None):
     ap.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 16, 256, 1024])
     ap.add_argument("--backend", default="auto", choices=["auto", "numpy", "numba"])
     ap.add_argument("--no-subproc", action="store_true", help="skip SubprocVecEnv")
+    ap.add_argument("--unfused", type=int, nargs="*", default=[16],
+                    help="batch sizes also measured without the compiled interval (numpy bookkeeping)")
     ap.add_argument("--json", help="write the results to this file")
     args = ap.parse_args(argv)
     try:
@@ -139,8 +144,10 @@ def main(argv=None):
     results = {"cpu_count": os.cpu_count(), "load_avg_start": os.getloadavg(), "ids": {}}
     for env_id in args.ids:
         rows = []
-        base, mem1 = bench_single(env_id, args.duration)
-        rows.append(("single env", 1, base, mem1))
+        base, mem1 = bench_single(env_id, args.duration, "exact")
+        rows.append(("single env (exact)", 1, base, mem1))
+        fast, memc = bench_single(env_id, args.duration, "auto")
+        rows.append(("single env (default)", 1, fast, memc))
         for n in args.sb3_sizes:
             rows.append(("SB3 DummyVecEnv", n, bench_sb3(env_id, n, "dummy", args.duration), None))
         if not args.no_subproc:
@@ -151,24 +158,30 @@ def main(argv=None):
             r = bench_batched(env_id, n, args.duration, args.backend)
             rows.append((f"batched ({r['backend']})", n, r["rate"], r["mem_mb_per_env"]))
             extra[n] = r
+        if args.unfused:  # the compiled solver steps with the numpy bookkeeping around them
+            for n in args.unfused:
+                r = bench_batched(env_id, n, args.duration, "numba", fused=False)
+                rows.append((f"batched ({r['backend']})", n, r["rate"], r["mem_mb_per_env"]))
         # the single-env baseline again at the end: the load may have changed
-        base2, _ = bench_single(env_id, args.duration)
+        base2, _ = bench_single(env_id, args.duration, "exact")
         print(f"\n{env_id}  (baseline {base:.0f} env steps/s at the start, {base2:.0f} at the end; "
               f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
-        print(f"| {'setup':22s} | {'N':>5s} | {'env steps/s':>12s} | {'x single':>8s} | {'MB/env':>7s} |")
-        print(f"|{'-' * 24}|{'-' * 7}|{'-' * 14}|{'-' * 10}|{'-' * 9}|")
+        print(f"| {'setup':28s} | {'N':>5s} | {'env steps/s':>12s} | {'x exact':>8s} | {'MB/env':>7s} |")
+        print(f"|{'-' * 30}|{'-' * 7}|{'-' * 14}|{'-' * 10}|{'-' * 9}|")
         for name, n, rate, mem in rows:
             ms = f"{mem:7.2f}" if mem is not None else "      -"
-            print(f"| {name:22s} | {n:5d} | {rate:12.0f} | {rate / base:8.2f} | {ms} |")
+            print(f"| {name:28s} | {n:5d} | {rate:12.0f} | {rate / base:8.2f} | {ms} |")
         results["ids"][env_id] = {"baseline_start": base, "baseline_end": base2,
                                   "rows": [dict(setup=a, n=b, rate=c, ratio=c / base, mem_mb_per_env=d)
                                            for a, b, c, d in rows],
                                   "batched_build_reset_s": {n: r["build_reset_s"] for n, r in extra.items()}}
         sys.stdout.flush()
     results["load_avg_end"] = os.getloadavg()
-    if args.json:
-        with open(args.json, "w") as f:
+    if args.json:  # atomically: a partial file never replaces a complete one
+        tmp = args.json + ".partial"
+        with open(tmp, "w") as f:
             json.dump(results, f, indent=1)
+        os.replace(tmp, args.json)
     return results
 
 

@@ -4,11 +4,13 @@
 
 For each size (the default env otherwise: ICE3 full cars, German low-interference
 irregularity) it measures solver steps per second of the single ``CMSSolver`` (its
-chunked axle rows included) and, per env, of ``BatchedCMSSolver`` with ``--batch`` envs,
-and fits the growth exponent ``p`` of the time per step ``~ size^p`` over the larger
-sizes.  At a fixed number of contacts the cost of a step is ``O(Na nB + Na^3)`` plus
-``O(nB^2)`` for the constant track map: linear in ``mr`` (and ``Nv``) until the dense
-``nB^2`` term (or, in ``Nv``, the ``Na x Na`` solve) takes over.
+chunked axle rows included; the plain baseline) and, per env, of ``BatchedCMSSolver``
+with ``--batch`` envs and each compiled track solve ("woodbury", "direct" and the
+"auto" choice), and fits the growth exponent ``p`` of the time per step ``~ size^p``
+over the upper sizes.  Per step and env the Woodbury path costs ``O(Na nB + Na^2 nB + Na^3)``
+(the free track map is ``O(mb mr)`` thanks to the arrow structure of the track matrices),
+the direct path ``O(Na nB^2 + nB^3)``: at a fixed number of contacts Woodbury is linear in
+``mr``; at a fixed track the direct path is linear in ``Nv``, and "auto" takes the cheaper.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-SWEEPS = {"mb": [1, 2, 5, 10], "mr": [16, 32, 64, 128], "n_vehicles": [1, 2, 4, 8]}
+SWEEPS = {"mb": [1, 2, 5, 10], "mr": [16, 32, 64, 128, 256], "n_vehicles": [1, 2, 4, 8, 16]}
 #: other settings of a sweep: mode mb = 10 (712 Hz) needs dt <= 0.7 ms, so the mb sweep runs at dt = 0.5 ms
 FIXED = {"mb": {"dt": 5e-4}, "mr": {}, "n_vehicles": {}}
 
@@ -40,14 +42,22 @@ def measure(cfg, duration, batch, backend):
     from ttb_env.envs.ttb import TrainTrackBridgeEnv
     from ttb_env.solver.batched import BatchedCMSSolver
 
-    env = TrainTrackBridgeEnv(**cfg)
+    env = TrainTrackBridgeEnv(backend="exact", **cfg)
     env.reset(seed=0, options={"speed": 70.0})
     s = env.solver
     single = _rate(s.step, duration)
-    B = BatchedCMSSolver(env.base_scenario, batch, env.track_model, env._irr_ramp, backend=backend)
-    B.reset(speed=70.0, irregularity=[env.profile] * batch)
-    per_env = _rate(lambda: B.step(5), duration, 5 * batch)
-    return dict(single=single, batched_per_env=per_env, nB=s.nB, Na=s.Na, n=s.n, backend=B.backend)
+    out = dict(single=single, nB=s.nB, Na=s.Na, n=s.n)
+    for ts in ("auto", "woodbury", "direct"):
+        B = BatchedCMSSolver(env.base_scenario, batch, env.track_model, env._irr_ramp, backend=backend,
+                             track_solve=ts)
+        B.reset(speed=70.0, irregularity=[env.profile] * batch)
+        out["batched_per_env" if ts == "auto" else f"batched_{ts}"] = _rate(lambda: B.step(5), duration, 5 * batch)
+        out["backend"] = B.backend
+        if ts == "auto":
+            out["auto"] = "direct" if B.direct else "woodbury"
+        if B.backend != "numba":
+            break  # the numpy backend always uses Woodbury
+    return out
 
 
 def exponent(x, t):
@@ -76,16 +86,20 @@ def main(argv=None):
         tb = [1e6 / r["batched_per_env"] for r in rows]
         print(f"\n{key}: us per solver step (single CMSSolver | batched, per env, N={args.batch}, "
               f"{rows[0]['backend']})")
-        print(f"| {key:>10s} | {'nB':>4s} | {'Na':>3s} | {'single us':>9s} | {'batched us':>10s} |")
-        print(f"|{'-' * 12}|{'-' * 6}|{'-' * 5}|{'-' * 11}|{'-' * 12}|")
+        print(f"| {key:>10s} | {'nB':>4s} | {'Na':>3s} | {'single us':>9s} | {'batched us':>10s} | {'auto':>8s} "
+              f"| {'woodbury us':>11s} | {'direct us':>9s} |")
+        print(f"|{'-' * 12}|{'-' * 6}|{'-' * 5}|{'-' * 11}|{'-' * 12}|{'-' * 10}|{'-' * 13}|{'-' * 11}|")
         for r, a, b in zip(rows, t1, tb):
-            print(f"| {r[key]:10d} | {r['nB']:4d} | {r['Na']:3d} | {a:9.1f} | {b:10.2f} |")
+            wd = [f"{1e6 / r[k]:.2f}" if k in r else "-" for k in ("batched_woodbury", "batched_direct")]
+            print(f"| {r[key]:10d} | {r['nB']:4d} | {r['Na']:3d} | {a:9.1f} | {b:10.2f} | {r.get('auto', '-'):>8s} "
+                  f"| {wd[0]:>11s} | {wd[1]:>9s} |")
         p1, pb = exponent(values, t1), exponent(values, tb)
         print(f"growth exponent over the upper sizes: single {p1:.2f}, batched {pb:.2f}")
         res[key + "_exponent"] = {"single": p1, "batched": pb}
-    if args.json:
-        with open(args.json, "w") as f:
+    if args.json:  # atomically
+        with open(args.json + ".partial", "w") as f:
             json.dump(res, f, indent=1)
+        os.replace(args.json + ".partial", args.json)
     if args.plot:
         import matplotlib
 
@@ -100,7 +114,10 @@ def main(argv=None):
             t1 = np.array([1e6 / r["single"] for r in rows])
             tb = np.array([1e6 / r["batched_per_env"] for r in rows])
             ax.loglog(x, t1, "o-", label="CMSSolver (single)")
-            ax.loglog(x, tb, "s-", label=f"BatchedCMSSolver, per env (N={args.batch})")
+            ax.loglog(x, tb, "s-", label=f"BatchedCMSSolver, per env (N={args.batch}, auto)")
+            for k_, m_ in (("batched_woodbury", "^"), ("batched_direct", "v")):
+                if all(k_ in r for r in rows):
+                    ax.loglog(x, [1e6 / r[k_] for r in rows], m_ + "--", lw=0.8, ms=4, label=k_.split("_")[1])
             ax.loglog(x, tb[1] * x / x[1], "k:", lw=1, label="linear")
             ax.set_xlabel(labels[key])
             ax.set_ylabel("us per solver step")
@@ -110,7 +127,9 @@ def main(argv=None):
         axes[0].legend(fontsize=8)
         fig.suptitle("Solver cost per step (default env otherwise, mb sweep at dt = 0.5 ms; shared 2-core machine)",
                      fontsize=10)
-        fig.savefig(args.plot, dpi=110)
+        tmp = args.plot + ".partial.png"
+        fig.savefig(tmp, dpi=110)
+        os.replace(tmp, args.plot)
         print("wrote", args.plot)
     return res
 

@@ -18,7 +18,7 @@ ENV_ID = "ttb_env/TrainTrackBridge-v0"
 
 @pytest.fixture(scope="module")
 def env():
-    e = gym.make(ENV_ID, mr=8)
+    e = gym.make(ENV_ID, mr=8, backend="exact")  # the tests read the exact solver's state
     yield e
     e.close()
 

@@ -75,7 +75,7 @@ def test_random_episodes_have_no_nan_anywhere():
 
 @pytest.mark.parametrize("env_id", IDS)
 def test_passive_env_equals_solver_simulate(env_id):
-    env = gym.make(env_id, **FAST).unwrapped
+    env = gym.make(env_id, backend="exact", **FAST).unwrapped
     env.reset(seed=3)
     acc = []
     done = False

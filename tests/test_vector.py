@@ -20,7 +20,7 @@ RTOL = 1e-6  # stated agreement with single envs: 1e-6 of each quantity's magnit
 
 @pytest.fixture(scope="module")
 def proto():
-    env = TrainTrackBridgeEnv()
+    env = TrainTrackBridgeEnv(backend="exact")
     env.reset(seed=0)
     p0 = env.profile
     env.reset(seed=1)
@@ -105,6 +105,31 @@ def test_numba_equals_numpy(proto):
         assert np.abs(a - b).max() <= 1e-11 * np.abs(a).max()
 
 
+@pytest.mark.skipif(not numba_available(), reason="numba not installed")
+@pytest.mark.parametrize("n_vehicles", [2, 12])
+def test_track_solves_agree(n_vehicles):
+    """Woodbury (arrow-structured free map) and the direct nB x nB solve give the same steps; "auto"
+    picks Woodbury for 8 axles and the direct solve (linear in the axles) for 48."""
+    env = TrainTrackBridgeEnv(backend="exact", n_vehicles=n_vehicles, speed_range=(60.0, 80.0))
+    env.reset(seed=2)
+    out = {}
+    for ts in ("woodbury", "direct", "auto"):
+        B = BatchedCMSSolver(env.base_scenario, 2, env.track_model, env._irr_ramp, backend="numba", track_solve=ts)
+        assert B.arrow                        # rail modes orthogonal: M_rr, C_rr, A0_rr diagonal
+        B.reset(speed=[60.0, 80.0], irregularity=[env.profile, None])
+        B.step(40)
+        B.set_suspension(k=B.k * 1.3, c=B.c * 0.5)
+        B.step(80)
+        out[ts] = B
+    assert out["auto"].direct == (n_vehicles == 12) and out["direct"].direct and not out["woodbury"].direct
+    ref = out["woodbury"]
+    for ts in ("direct", "auto"):
+        for a, b in ((out[ts].q, ref.q), (out[ts].qdd, ref.qdd)):
+            assert np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
+    with pytest.raises(ValueError, match="track_solve"):
+        BatchedCMSSolver(env.base_scenario, 1, env.track_model, track_solve="lu")
+
+
 def test_batched_rejects_bad_input(proto):
     env = proto[0]
     with pytest.raises(ValueError):
@@ -119,11 +144,13 @@ def test_batched_rejects_bad_input(proto):
 # --------------------------------------------------------------------------- vector env vs single envs
 
 
-def _compare_to_sync(env_id, n_envs, n_steps, seed, **kwargs):
-    ref = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, **kwargs) for _ in range(n_envs)])
-    vec = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs) \
+def _compare_to_sync(env_id, n_envs, n_steps, seed, fused=True, **kwargs):
+    """The vector env (compiled interval, or its numpy bookkeeping with ``fused=False``) against
+    ``SyncVectorEnv`` of exact single envs (analytic shapes, ``CMSSolver``)."""
+    ref = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, backend="exact", **kwargs) for _ in range(n_envs)])
+    vec = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", fused=fused, **kwargs) \
         if gym.spec(env_id).vector_entry_point else \
-        TrainTrackBridgeVectorEnv(n_envs, **{**gym.spec(env_id).kwargs, **kwargs})
+        TrainTrackBridgeVectorEnv(n_envs, fused=fused, **{**gym.spec(env_id).kwargs, **kwargs})
     o1, i1 = ref.reset(seed=seed)
     o2, i2 = vec.reset(seed=seed)
     obs1, obs2, rew1, rew2 = [o1], [o2], [], []
@@ -167,20 +194,110 @@ def _compare_to_sync(env_id, n_envs, n_steps, seed, **kwargs):
     return n_done
 
 
-def test_vector_env_equals_single_envs_default():
+@pytest.mark.parametrize("fused", [True, False])
+def test_vector_env_equals_single_envs_default(fused):
     # fast trains: short episodes, so the run covers ends of episodes and NEXT_STEP autoresets
-    n_done = _compare_to_sync(DEFAULT, 3, 260, seed=7, speed_range=(80.0, 90.0))
+    n_done = _compare_to_sync(DEFAULT, 3, 260, seed=7, fused=fused, speed_range=(80.0, 90.0))
     assert n_done >= 4
 
 
-def test_vector_env_equals_single_envs_paper():
-    n_done = _compare_to_sync("ttb_env/PaperCar-v0", 2, 150, seed=3, speed_range=(170.0, 180.0))
+@pytest.mark.parametrize("fused", [True, False])
+def test_vector_env_equals_single_envs_paper(fused):
+    n_done = _compare_to_sync("ttb_env/PaperCar-v0", 2, 150, seed=3, fused=fused, speed_range=(170.0, 180.0))
     assert n_done >= 2
+
+
+# --------------------------------------------------------------------------- compiled single env
+
+needs_numba = pytest.mark.skipif(not numba_available(), reason="the compiled backend needs numba")
+
+
+@needs_numba
+@pytest.mark.parametrize("env_id,kwargs", [(DEFAULT, {"speed_range": (70.0, 90.0)}),
+                                           ("ttb_env/PaperCar-v0", {"speed_range": (150.0, 180.0)})])
+def test_compiled_env_equals_exact_env(env_id, kwargs):
+    """backend="compiled" (tabulated shapes, one compiled call per step) = backend="exact" over whole
+    episodes: same terminations and info keys, values within 1e-6 of each quantity's magnitude."""
+    fast, ref = gym.make(env_id, backend="compiled", **kwargs), gym.make(env_id, backend="exact", **kwargs)
+    assert fast.unwrapped.backend == "compiled" and ref.unwrapped.backend == "exact"
+    rng = np.random.default_rng(5)
+    n_ep = 0
+    for ep in range(2):
+        (o1, i1), (o2, i2) = fast.reset(seed=20 + ep), ref.reset(seed=20 + ep)
+        assert set(i1) == set(i2) and _close(o2, o1)
+        obs, rew, infos, done = [(o1, o2)], [], [(i1, i2)], False
+        while not done:
+            a = rng.uniform(-1.2, 1.2, fast.action_space.shape).astype(np.float32)
+            r1, r2 = fast.step(a), ref.step(a)
+            assert r1[2] == r2[2] and r1[3] == r2[3] is False
+            assert type(r1[1]) is float and type(r1[2]) is bool
+            obs.append((r1[0], r2[0]))
+            rew.append((r1[1], r2[1]))
+            infos.append((r1[4], r2[4]))
+            done = r1[2]
+        n_ep += 1
+        o = np.array(obs)
+        assert o.dtype == np.float32 and _close(o[:, 1], o[:, 0])
+        assert _close(np.array(rew)[:, 1], np.array(rew)[:, 0])
+        for a, b in infos:
+            assert set(a) == set(b)
+            for key in b:
+                assert type(a[key]) is type(b[key]), key
+                if isinstance(b[key], (bool, int, str)) or b[key] is None:
+                    assert a[key] == b[key], key
+        for key in infos[-1][1]:
+            if isinstance(infos[-1][1][key], float):
+                assert _close(np.array([x[1][key] for x in infos[1:] if key in x[1]]),
+                              np.array([x[0][key] for x in infos[1:] if key in x[0]])), key
+        t1, a1 = fast.unwrapped.recorded_body_acceleration()
+        t2, a2 = ref.unwrapped.recorded_body_acceleration()
+        assert np.allclose(t1, t2, rtol=0, atol=1e-12) and _close(a2, a1)
+    assert n_ep == 2
+
+
+@needs_numba
+def test_compiled_env_input_checks_and_pickling():
+    import pickle
+
+    env = TrainTrackBridgeEnv(backend="compiled", speed_range=(80.0, 90.0))
+    obs, _ = env.reset(seed=1)
+    good = np.zeros(env.action_space.shape, np.float32)
+    bad = good.copy()
+    bad[1] = np.nan
+    before = env.solver.q.copy()
+    with pytest.raises(ValueError, match="finite"):
+        env.step(bad)
+    assert np.array_equal(env.solver.q, before)      # a rejected action leaves the state as it was
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(3))
+    o1 = env.step(good)[0]
+    clone = pickle.loads(pickle.dumps(env))
+    assert clone.backend == "compiled"
+    c0, _ = clone.reset(seed=1)
+    assert np.array_equal(c0, obs) and np.array_equal(clone.step(good)[0], o1)
+    with pytest.raises(ValueError, match="backend"):
+        TrainTrackBridgeEnv(backend="gpu")
+    with pytest.raises(ValueError, match="render_mode"):
+        TrainTrackBridgeEnv(backend="compiled", render_mode="rgb_array")
+    assert TrainTrackBridgeEnv(render_mode="rgb_array").backend == "exact"   # "auto" renders exactly
+
+
+@needs_numba
+def test_small_inverse_kernel():
+    from ttb_env.envs.kernel import _nb_inv
+
+    rng = np.random.default_rng(0)
+    for n in (1, 3, 6):
+        A = rng.normal(size=(n, n)) + n * np.eye(n)
+        A[[0, -1]] = A[[-1, 0]]                      # needs pivoting
+        out = np.empty((n, n))
+        _nb_inv(A.copy(), out)
+        assert np.allclose(out @ A, np.eye(n), atol=1e-12)
 
 
 def test_vector_env_seeding_and_reset_mask():
     vec = TrainTrackBridgeVectorEnv(3, speed_range=(60.0, 90.0))
-    single = TrainTrackBridgeEnv(speed_range=(60.0, 90.0))
+    single = TrainTrackBridgeEnv(backend="exact", speed_range=(60.0, 90.0))
     o, info = vec.reset(seed=11)
     for i in range(3):
         so, sinfo = single.reset(seed=11 + i)

@@ -28,6 +28,15 @@ import numpy as np
 from ..solver.batched import _jit, _nb_env_step, _nb_workspace
 
 
+#: Columns of :func:`interval`'s ``out``: the step's reward terms and flags, then the running
+#: metrics of ``TrainTrackBridgeEnv``'s ``info`` (worst car), time [s] and this step's clipped count.
+OUT_FIELDS = ("reward", "reward_acc", "reward_stroke", "reward_effort", "reward_safety", "safety_violation",
+              "lift_off", "over_stroke", "done", "body_acc_rms", "body_acc_peak", "a_w", "bridge_acc_peak",
+              "bridge_disp_peak", "min_contact_force", "max_stroke", "control_effort", "t", "clipped",
+              "bad_action")
+OUT_BAD_ACTION = 19
+
+
 @_jit()
 def _nb_inv(A, out):
     """``out = A^{-1}`` by Gauss-Jordan elimination with partial pivoting (small dense ``A``, overwritten)."""
@@ -133,7 +142,7 @@ def _scale(u, lo, hi):
 def interval(active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_b, sos,
              # solver state and constants (as BatchedCMSSolver._step_numba passes them)
              q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
-             D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, Mi, m_a,
+             D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
              Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
              irrC, irrxb, irrn, irrx0, irrh, irract,
              # vehicle data for the blocks
@@ -148,7 +157,7 @@ def interval(active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_b, sos,
     ``cfg``: float64 array ``[k_lo, k_hi, c_lo, c_hi, stroke_limit, a_ref, w_pitch, w_stroke, w_effort,
     safety_stroke_factor, safety_penalty, weighted, L_pivot, x_end_last, vel_estimates, full_state,
     vel_hp_c, A_SCALE, RATE_SCALE, SPEED_SCALE, VEL_SCALE]``.
-    ``out`` (N, 9): reward, r_acc, r_stroke, r_effort, r_safety, violation, lift_off, over_stroke, done;
+    ``out`` (N, len(OUT_FIELDS)) receives :data:`OUT_FIELDS` per active env (flags as 0/1);
     ``obs`` (N, n_obs) float32 receives the observations (active envs only).
     """
     N = q.shape[0]
@@ -185,7 +194,14 @@ def interval(active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_b, sos,
     for e in range(N):
         if not active[e]:
             continue
-        # ---- commands -> suspension settings
+        # ---- commands -> suspension settings (a non-finite command: flag it, leave the env as it is)
+        bad = False
+        for i in range(act.shape[1]):
+            if not np.isfinite(act[e, i]):
+                bad = True
+        out[e, OUT_BAD_ACTION] = 1.0 if bad else 0.0
+        if bad:
+            continue
         clipped = 0
         for i in range(act.shape[1]):
             ui = act[e, i]
@@ -214,7 +230,7 @@ def interval(active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_b, sos,
         safe = True
         for s in range(n_sub):
             _nb_env_step(e, 0, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
-                         D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, Mi, m_a,
+                         D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
                          Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
                          irrC, irrxb, irrn, irrx0, irrh, irract, cout, True, dummy3, False, dummy3, False,
                          xout, True)
@@ -237,9 +253,10 @@ def interval(active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_b, sos,
                 else:
                     ms[j] += sig[j] * sig[j]
             ri = rec_i[e]
+            keep = ri < n_tot[e] and ri < rec_az.shape[1]
             for jv in range(Nv):
                 az = sig[jv]
-                if ri < n_tot[e]:
+                if keep:
                     rec_az[e, ri, jv] = az
                 sum_az2[e, jv] += az * az
                 sum_aw2[e, jv] += wsig[jv] * wsig[jv]
@@ -250,7 +267,7 @@ def interval(active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_b, sos,
                 dk = 0.0
                 for j in range(mb):
                     dk += rows_b[p, j] * qdd[e, j]
-                if ri < n_tot[e]:
+                if keep:
                     rec_deck[e, ri, p] = dk
                 if abs(dk) > acc_max:
                     acc_max = abs(dk)
@@ -332,6 +349,25 @@ def interval(active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_b, sos,
         out[e, 6] = 1.0 if lift_off else 0.0
         out[e, 7] = 1.0 if over else 0.0
         out[e, 8] = 1.0 if done else 0.0
+        # running metrics of the worst car (the info of TrainTrackBridgeEnv)
+        nrec = max(rec_i[e], 1)
+        w_rms = 0.0
+        w_peak = 0.0
+        w_aw = 0.0
+        for jv in range(Nv):
+            w_rms = max(w_rms, sum_az2[e, jv])
+            w_peak = max(w_peak, peak_az[e, jv])
+            w_aw = max(w_aw, sum_aw2[e, jv])
+        out[e, 9] = np.sqrt(w_rms / nrec)
+        out[e, 10] = w_peak
+        out[e, 11] = np.sqrt(w_aw / nrec)
+        out[e, 12] = bridge_acc_peak[e]
+        out[e, 13] = bridge_disp_peak[e]
+        out[e, 14] = min_contact[e]
+        out[e, 15] = max_stroke[e]
+        out[e, 16] = effort_sum[e] / max(elapsed[e], 1)
+        out[e, 17] = t
+        out[e, 18] = clipped
         # ---- observation
         if not safe:
             for i in range(obs.shape[1]):

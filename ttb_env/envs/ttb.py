@@ -120,8 +120,10 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
 
-    def __init__(self, render_mode: str | None = None, **kwargs):
-        EzPickle.__init__(self, render_mode=render_mode, **kwargs)
+    BACKENDS = ("auto", "compiled", "exact")
+
+    def __init__(self, render_mode: str | None = None, backend: str = "auto", **kwargs):
+        EzPickle.__init__(self, render_mode=render_mode, backend=backend, **kwargs)
         cfg = default_config()
         unknown = set(kwargs) - set(cfg)
         if unknown:
@@ -131,7 +133,23 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode = {render_mode!r} is invalid: valid values are None, 'rgb_array'")
         self.render_mode = render_mode
+        if backend not in self.BACKENDS:
+            raise ValueError(f"backend = {backend!r} is invalid: valid values are {list(self.BACKENDS)}")
+        if backend == "auto":
+            from ..solver.batched import numba_available
+
+            backend = "compiled" if numba_available() and render_mode is None else "exact"
+        elif backend == "compiled" and render_mode is not None:
+            raise ValueError(f"backend = 'compiled' is invalid with render_mode = {render_mode!r}: "
+                             f"rendering needs backend = 'exact'")
+        self.backend = backend
         self._setup(cfg)
+        self._core = None
+        if backend == "compiled":
+            from .vector import TrainTrackBridgeVectorEnv
+
+            self._core = TrainTrackBridgeVectorEnv(1, backend="numba", **kwargs)
+            self._active = np.ones(1, bool)
 
     # ---------------------------------------------------------------- construction
 
@@ -238,18 +256,10 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         if bad:
             raise ValueError(f"reset options {sorted(bad)} are invalid: valid are speed, irregularity, "
                              f"irregularity_seed")
-        v = float(self.np_random.uniform(*self.speed_range))
-        irr_seed = int(self.np_random.integers(2**31))
-        if "speed" in options:
-            v = float(options["speed"])
-            if not (math.isfinite(v) and v > 0):
-                _bad("options['speed']", options["speed"], "(0, inf) [m/s]")
-        irr = options.get("irregularity", self._irr_default)
-        if irr != "none" and irr not in SPECTRA:
-            _bad("options['irregularity']", irr, f"'none' or one of {list(SPECTRA)}")
-        if "irregularity_seed" in options:
-            irr_seed = int(options["irregularity_seed"])
+        v, irr, irr_seed = self.draw_episode(self.np_random, options)
         self.episode_irregularity, self.episode_irregularity_seed = irr, irr_seed
+        if self._core is not None:
+            return self._reset_compiled(v, irr, irr_seed)
         self.scenario = self.base_scenario.replace(speed=v)
         tr = self.scenario.track
         if irr == "none" or self._irr_scale == 0:
@@ -291,12 +301,30 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         self._update_track_metrics()
         return self._obs(), self._info(0.0, 0.0, 0.0, 0.0, False)
 
+    def draw_episode(self, rng, options):
+        """Speed [m/s], irregularity name and irregularity seed of the next episode, drawn from
+        ``rng`` (speed uniform in ``speed_range``, then the seed) unless ``options`` fix them."""
+        v = float(rng.uniform(*self.speed_range))
+        irr_seed = int(rng.integers(2**31))
+        if "speed" in options:
+            v = float(options["speed"])
+            if not (math.isfinite(v) and v > 0):
+                _bad("options['speed']", options["speed"], "(0, inf) [m/s]")
+        irr = options.get("irregularity", self._irr_default)
+        if irr != "none" and irr not in SPECTRA:
+            _bad("options['irregularity']", irr, f"'none' or one of {list(SPECTRA)}")
+        if "irregularity_seed" in options:
+            irr_seed = int(options["irregularity_seed"])
+        return v, irr, irr_seed
+
     def step(self, action):
         if self.solver is None:
             raise RuntimeError("call reset() before step()")
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action shape {a.shape} is invalid: expected {self.action_space.shape}")
+        if self._core is not None:  # checks finiteness and clips in the compiled step
+            return self._step_compiled(a)
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action = {a!r} is invalid: every command must be finite, in [-1, 1]")
         clipped = int(np.count_nonzero(np.abs(a) > 1.0))
@@ -346,6 +374,48 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         info["over_stroke"] = over_stroke
         obs = self._obs(susp) if safe else np.zeros(self.observation_space.shape, np.float32)
         return obs, float(reward), bool(done), False, info
+
+    # ---------------------------------------------------------------- compiled backend
+
+    def _reset_compiled(self, v, irr, irr_seed):
+        core = self._core
+        core._reset_envs(np.array([0]), [None], {"speed": v, "irregularity": irr, "irregularity_seed": irr_seed})
+        self.solver = core.solver
+        self.speed = v
+        self.scenario = self.base_scenario.replace(speed=v)
+        self.profile = core.episode_profiles[0]
+        self.distance = core.distance
+        self.n_steps_episode = int(core._n_steps_episode[0])
+        self._elapsed = 0
+        c = core
+        info = {"reward_acc": 0.0, "reward_stroke": 0.0, "reward_effort": 0.0, "reward_safety": 0.0,
+                "n_clipped": 0, "t": float(c.solver.t[0]), "speed": v,
+                "body_acc_rms": math.sqrt(float(c._sum_az2[0].max())), "body_acc_peak": float(c._peak_az[0].max()),
+                "a_w": math.sqrt(float(c._sum_aw2[0].max())), "bridge_acc_peak": float(c._bridge_acc_peak[0]),
+                "bridge_disp_peak": float(c._bridge_disp_peak[0]), "min_contact_force": float(c._min_contact[0]),
+                "max_stroke": 0.0, "control_effort": 0.0}
+        return core._obs[0].copy(), info
+
+    def _step_compiled(self, a):
+        """One step on the compiled core (``a``: float64 commands of the right shape)."""
+        core = self._core
+        o = core._interval(a[None], self._active)[0].tolist()
+        if o[19]:
+            raise ValueError(f"action = {a!r} is invalid: every command must be finite, in [-1, 1]")
+        self._elapsed += 1
+        done = o[8] > 0.5
+        info = {"reward_acc": o[1], "reward_stroke": o[2], "reward_effort": o[3], "reward_safety": o[4],
+                "n_clipped": int(core._n_clipped[0]), "t": o[17], "speed": self.speed,
+                "body_acc_rms": o[9], "body_acc_peak": o[10], "a_w": o[11], "bridge_acc_peak": o[12],
+                "bridge_disp_peak": o[13], "min_contact_force": o[14], "max_stroke": o[15],
+                "control_effort": o[16]}
+        if done:
+            info["sperling_wz"], info["bridge_acc_peak_en1990"], info["en1990_level"] = core._final_info(0)
+        info["clipped"] = int(o[18])
+        info["safety_violation"] = o[5] > 0.5
+        info["lift_off"] = o[6] > 0.5
+        info["over_stroke"] = o[7] > 0.5
+        return core._obs[0].copy(), o[0], done, False, info
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -479,6 +549,10 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
 
     def recorded_body_acceleration(self):
         """Time [s], shape (n,), and car-body centre vertical acceleration [m/s²], shape (n, Nv), since reset."""
+        if self._core is not None:
+            c = self._core
+            n = int(min(c._rec_i[0], c._n_tot[0]))
+            return self.solver.t_start[0] + self.solver.dt * np.arange(n), c._rec_az[0, :n].copy()
         n = min(self._rec_i, len(self._rec_az))
         return self.solver.t_start + self.solver.dt * np.arange(n), self._rec_az[:n].copy()
 

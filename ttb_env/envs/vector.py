@@ -38,10 +38,9 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from .. import comfort
-from ..physics.irregularity import SPECTRA, IrregularityProfile
+from ..physics.irregularity import IrregularityProfile
 from ..solver.batched import BatchedCMSSolver
-from ..solver.cms import CMSSolver
-from .ttb import A_SCALE, RATE_SCALE, SPEED_SCALE, VEL_HP_HZ, VEL_SCALE, TrainTrackBridgeEnv, _bad, _scale
+from .ttb import A_SCALE, RATE_SCALE, SPEED_SCALE, VEL_HP_HZ, VEL_SCALE, TrainTrackBridgeEnv, _scale
 
 _BASE_KEYS = ("reward_acc", "reward_stroke", "reward_effort", "reward_safety", "n_clipped", "t", "speed",
               "body_acc_rms", "body_acc_peak", "a_w", "bridge_acc_peak", "bridge_disp_peak",
@@ -78,7 +77,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         if render_mode is not None:
             raise ValueError(f"render_mode = {render_mode!r} is invalid for the vector env: valid value is None")
         self.render_mode = None
-        self.proto = proto = TrainTrackBridgeEnv(**kwargs)  # validates the configuration, gives the spaces
+        self.proto = proto = TrainTrackBridgeEnv(backend="exact", **kwargs)  # validates the configuration, gives the spaces
         self.config = proto.config
         self.num_envs = N = int(num_envs)
         self.single_observation_space = proto.observation_space
@@ -128,6 +127,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         self._autoreset = np.zeros(N, bool)
         self._started = False
         self.episode_irregularity = [None] * N
+        self.episode_profiles = [None] * N  # IrregularityProfile of each sub-env's episode (None: flat)
         self.episode_irregularity_seed = np.zeros(N, np.int64)
         self.closed = False
         # compiled interval (numba backend): constants and scratch arrays
@@ -141,7 +141,8 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
             self._kiz, self._kip = self._iz.astype(np.int64), self._ip.astype(np.int64)
             self._ka = np.array(s._a)
             self._kf0 = vm.loads(vm.k0)
-            self._kout = np.zeros((N, 9))
+            self._kout = np.zeros((N, len(kernel.OUT_FIELDS)))
+            self._kargs = None
             self._kcout = np.zeros((1, N, s.Na))
             self._kxout = np.zeros((1, N, 2, s.Na))
             self._kd3 = np.zeros((1, 1, 1))
@@ -162,20 +163,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
 
     def _draw(self, i, options):
         """Speed, irregularity name and seed of sub-env ``i``'s next episode (as ``TrainTrackBridgeEnv.reset``)."""
-        proto = self.proto
-        rng = self._rng(i)
-        v = float(rng.uniform(*proto.speed_range))
-        irr_seed = int(rng.integers(2**31))
-        if "speed" in options:
-            v = float(options["speed"])
-            if not (math.isfinite(v) and v > 0):
-                _bad("options['speed']", options["speed"], "(0, inf) [m/s]")
-        irr = options.get("irregularity", proto._irr_default)
-        if irr != "none" and irr not in SPECTRA:
-            _bad("options['irregularity']", irr, f"'none' or one of {list(SPECTRA)}")
-        if "irregularity_seed" in options:
-            irr_seed = int(options["irregularity_seed"])
-        return v, irr, irr_seed
+        return self.proto.draw_episode(self._rng(i), options)
 
     def _profile(self, irr, irr_seed, v):
         """The episode's irregularity profile, drawn exactly as the single env draws it.
@@ -225,6 +213,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
             v, irr, irr_seed = self._draw(i, options)
             self.episode_irregularity[i], self.episode_irregularity_seed[i] = irr, irr_seed
             profiles.append(self._profile(irr, irr_seed, v))
+            self.episode_profiles[i] = profiles[-1]
             speeds.append(v)
         speeds = np.array(speeds)
         s = self.solver
@@ -234,6 +223,11 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         self._speed[idx] = speeds
         self._n_steps_episode[idx] = [self._episode_steps(v) for v in speeds]
         self._n_tot[idx] = self._n_steps_episode[idx] * self.n_sub + 1
+        need = int(self._n_tot[idx].max())
+        if need > self._rec_az.shape[1]:  # a speed below speed_range (reset option): longer records
+            grow = lambda a: np.concatenate([a, np.zeros((a.shape[0], need - a.shape[1], a.shape[2]))], axis=1)  # noqa: E731
+            self._rec_az, self._rec_deck = grow(self._rec_az), grow(self._rec_deck)
+            self._n_rec = need
         self._u[idx] = 0.0
         self._k_now[idx] = self._k0
         self._c_now[idx] = self._c0
@@ -243,6 +237,8 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
                     self._bridge_acc_peak, self._bridge_disp_peak, self._max_stroke, self._effort_sum):
             arr[idx] = 0
         self._min_contact[idx] = math.inf
+        self._kargs = None  # the reset may rebind arrays: gather the kernel's arguments again
+        self._k_now[idx], self._c_now[idx] = s.k[idx], s.c[idx]
         mask = np.zeros(self.num_envs, bool)
         mask[idx] = True
         cf = np.full((self.num_envs, s.Na), np.inf)
@@ -425,9 +421,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
 
     def _step_core_fused(self, actions, active):
         """:meth:`_step_core_numpy` as one compiled call (:func:`ttb_env.envs.kernel.interval`)."""
-        from .kernel import interval
-
-        N, s = self.num_envs, self.solver
+        N = self.num_envs
         a = np.asarray(actions, dtype=np.float64).reshape(N, -1)
         if a.shape[1:] != self.single_action_space.shape:
             raise ValueError(f"actions shape {np.shape(actions)} is invalid: expected "
@@ -435,23 +429,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         if not np.all(np.isfinite(a[active])):
             raise ValueError("actions are invalid: every command must be finite, in [-1, 1]")
         clipped = np.where(active, np.count_nonzero(np.abs(a) > 1.0, axis=1), 0)
-        tab, irr, blk = s.table, s.irr, s._blocks
-        out = self._kout
-        interval(active, a, self.n_sub, self._kcfg, self._kctrl, self._kiz, self._kip, self._rows_b,
-                 self._filt.sos,
-                 s.q, s.qd, s.qdd, s.step_index, s.speed, s.x0, s.t_start, s.d, s.dt, self._ka, s.ramp,
-                 s.window[0], s.window[1], tab.D, s.Z_nodes, tab.x, tab.h, tab.tb.l0, tab.tb.lb, tab.hL, tab.hB,
-                 tab.nL, tab.nBr, s.T_M, s.T_C, s.vehicle.M_i, s.m_a,
-                 blk["Kii"], blk["Kia"], blk["Kaa"], blk["Cii"], blk["Cia"], blk["Caa"], blk["fi0"], blk["fa0"],
-                 blk["Aii_inv"], blk["R"], blk["RAi"], blk["Wg"], blk["Wgd"],
-                 irr.C, irr.xb, irr.n_int, irr.x_first, irr.step, irr.active,
-                 s.k, s.c, s.vehicle.B, self._k0, self._c0, s.vehicle.delta_s, self._kf0,
-                 self._u, self._fz, self._v_est, self._sum_az2, self._sum_aw2, self._peak_az,
-                 self._bridge_acc_peak, self._bridge_disp_peak, self._min_contact, self._max_stroke,
-                 self._effort_sum, self._elapsed, self._n_clipped, self._rec_i, self._n_tot, self._rec_az,
-                 self._rec_deck, self._kcout, self._kxout, self._kd3, self._obs, out)
-        s._rows_cache = None
-        self._k_now[active], self._c_now[active] = s.k[active], s.c[active]
+        out = self._interval(a, active)
         reward = out[:, 0].copy()
         violation, done = out[:, 5] > 0.5, out[:, 8] > 0.5
         info = self._base_info(out[:, 1].copy(), out[:, 2].copy(), out[:, 3].copy(), out[:, 4].copy())
@@ -460,6 +438,37 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         info = _masked(info, active)
         self._final_infos(info, np.flatnonzero(active & done))
         return reward, done & active, info
+
+    def _interval(self, a, active):
+        """Run the compiled interval on validated float64 actions ``a`` (N, n_act); returns the
+        kernel's ``out`` array (N, 9): reward, r_acc, r_stroke, r_effort, r_safety, violation,
+        lift_off, over_stroke, done.  Observations land in ``self._obs``."""
+        from .kernel import interval
+
+        if self._kargs is None:
+            self._kargs = self._kernel_args()
+        interval(active, a, *self._kargs)
+        self.solver._rows_cache = None
+        return self._kout
+
+    def _kernel_args(self):
+        """Arguments of :func:`~ttb_env.envs.kernel.interval` after ``active, actions`` (the arrays
+        themselves, updated in place by the kernel; gathered again after a reset, which may rebind them)."""
+        s = self.solver
+        tab, irr, blk = s.table, s.irr, s._blocks
+        return (self.n_sub, self._kcfg, self._kctrl, self._kiz, self._kip, self._rows_b,
+                self._filt.sos,
+                s.q, s.qd, s.qdd, s.step_index, s.speed, s.x0, s.t_start, s.d, s.dt, self._ka, s.ramp,
+                s.window[0], s.window[1], tab.D, s.Z_nodes, tab.x, tab.h, tab.tb.l0, tab.tb.lb, tab.hL, tab.hB,
+                tab.nL, tab.nBr, s.T_M, s.T_C, s.direct, s.TR, s.arrow, s.AR, s.BB, s.RR, s.vehicle.M_i, s.m_a,
+                blk["Kii"], blk["Kia"], blk["Kaa"], blk["Cii"], blk["Cia"], blk["Caa"], blk["fi0"], blk["fa0"],
+                blk["Aii_inv"], blk["R"], blk["RAi"], blk["Wg"], blk["Wgd"],
+                irr.C, irr.xb, irr.n_int, irr.x_first, irr.step, irr.active,
+                s.k, s.c, s.vehicle.B, self._k0, self._c0, s.vehicle.delta_s, self._kf0,
+                self._u, self._fz, self._v_est, self._sum_az2, self._sum_aw2, self._peak_az,
+                self._bridge_acc_peak, self._bridge_disp_peak, self._min_contact, self._max_stroke,
+                self._effort_sum, self._elapsed, self._n_clipped, self._rec_i, self._n_tot, self._rec_az,
+                self._rec_deck, self._kcout, self._kxout, self._kd3, self._obs,self._kout)
 
     def _final_infos(self, info, fin):
         """Add the last step's metrics of the sub-envs ``fin`` to ``info``."""
@@ -477,6 +486,8 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
 
     def _step_core_numpy(self, actions, active):
         """Step the ``active`` sub-envs (the others are advanced too but their results are discarded)."""
+        self._kargs = None
+        self._k_now, self._c_now = self.solver.k.copy(), self.solver.c.copy()
         N, cfg, s = self.num_envs, self.config, self.solver
         a = np.asarray(actions, dtype=np.float64).reshape(N, -1)
         if a.shape[1:] != self.single_action_space.shape:

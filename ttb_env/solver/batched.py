@@ -327,6 +327,9 @@ class BatchedCMSSolver:
     parallel : bool
         With numba, spread the envs over numba's threads (``prange``).  Off by default: on the
         shared 2-core machine of the benchmarks it did not pay (docs/performance.md).
+    track_solve : {"auto", "woodbury", "direct"}
+        Track solve of the compiled kernel (:attr:`TRACK_SOLVES`); the numpy backend always
+        uses Woodbury.  Both are exact (equal to round-off).
 
     Attributes
     ----------
@@ -338,10 +341,14 @@ class BatchedCMSSolver:
 
     BETA = 0.25
     GAMMA = 0.5
+    #: how the compiled kernel solves the coupled track system ``(A0 + G^T W) x_B = b`` each step:
+    #: "woodbury" (``Na x Na`` capacitance matrix, ``O(Na^2 nB + Na^3)``), "direct" (``nB x nB``
+    #: elimination, ``O(Na nB^2 + nB^3)``: linear in the number of axles), "auto" (the cheaper)
+    TRACK_SOLVES = ("auto", "woodbury", "direct")
 
     def __init__(self, scenario: Scenario, n_envs: int, track_model: TrackBridgeModel | None = None,
                  irregularity_ramp: float = 0.0, shape_dx: float = 0.1, backend: str = "auto",
-                 parallel: bool = False):
+                 parallel: bool = False, track_solve: str = "auto"):
         if int(n_envs) < 1:
             raise ValueError(f"n_envs = {n_envs!r} is invalid: valid range is [1, inf)")
         self.N = N = int(n_envs)
@@ -353,6 +360,9 @@ class BatchedCMSSolver:
         if not (np.isfinite(irregularity_ramp) and irregularity_ramp >= 0):
             raise ValueError(f"irregularity_ramp = {irregularity_ramp!r} is invalid: valid range is [0, inf) [s]")
         self.ramp = float(irregularity_ramp)
+        if track_solve not in self.TRACK_SOLVES:
+            raise ValueError(f"track_solve = {track_solve!r} is invalid: valid values are {list(self.TRACK_SOLVES)}")
+        self.track_solve = track_solve
         self.vehicle = veh = build_vehicle(sc.train.vehicle)
         self.dt = sp.dt
         self._a = NewmarkCoefficients(sp.dt, self.BETA, self.GAMMA).a
@@ -383,6 +393,7 @@ class BatchedCMSSolver:
         self.backend = _resolve_backend(backend)
         self.parallel = bool(parallel)
         self._rows_cache = None
+        self._rows_idx_cache = None  # (idx, their step indices, rows) of the last rows(idx=...) asked for
         self.reset()
 
     # ---------------------------------------------------------------- set-up
@@ -401,6 +412,27 @@ class BatchedCMSSolver:
         # free part of the track right-hand side, A0^{-1} (M_B u + C_B w), as two dense maps
         self.T_M = self.A0_inv @ tb.M_B
         self.T_C = self.A0_inv @ tb.C_B
+        self.TR = np.stack([A0, tb.M_B, tb.C_B])
+        Na, nB = self.Na, tb.nB
+        # arrow structure (rail modes orthogonal: M_rr, C_rr, K_rr diagonal): the free track map
+        # A0^{-1} (M_B u + C_B w) in O(mb mr) instead of O(nB^2), by the Schur complement on the bridge
+        mb = tb.mb
+        blocks = [m[mb:, mb:] - np.diag(np.diag(m[mb:, mb:])) for m in (tb.M_B, tb.C_B, A0)]
+        self.arrow = bool(mb < nB and all(np.abs(b).max() <= 1e-12 * np.abs(m).max()
+                                           for b, m in zip(blocks, (tb.M_B, tb.C_B, A0))))
+        if self.arrow:
+            d_inv = 1.0 / np.diag(A0)[mb:]
+            A_br = A0[:mb, mb:]
+            S_inv = np.linalg.inv(A0[:mb, :mb] - (A_br * d_inv) @ A_br.T)
+            self.AR = np.stack([tb.M_B[:mb, mb:], tb.C_B[:mb, mb:], A_br])
+            self.BB = np.stack([tb.M_B[:mb, :mb], tb.C_B[:mb, :mb], S_inv])
+            self.RR = np.stack([np.diag(tb.M_B)[mb:], np.diag(tb.C_B)[mb:], d_inv])
+        else:
+            self.AR, self.BB, self.RR = np.zeros((3, 1, 1)), np.zeros((3, 1, 1)), np.zeros((3, 1))
+        cost_woodbury = Na * Na * nB + Na ** 3 / 3 + 8 * Na * nB + 2 * nB * nB  # multiply-adds per step
+        cost_direct = Na * nB * nB + nB ** 3 / 3 + 2 * nB * nB
+        ts = self.track_solve
+        self.direct = bool(ts == "direct" or (ts == "auto" and cost_direct < cost_woodbury))
         key = ("A0inv", float(self.dt))
         self.Zt_nodes = self.table.mapped(key, self.A0_inv)[:, 0]  # (n_nodes, nB): A0^{-1} S(x_j)
         # A0^{-1} S'(x_j), A0^{-1} S''(x_j) for the Hermite data of Z = A0^{-1} S
@@ -593,6 +625,7 @@ class BatchedCMSSolver:
             return self
         V = self._dense_vehicle(idx)
         rows = self.rows(0, idx)
+        self._rows_idx_cache = (idx.copy(), self.step_index[idx].copy(), rows)
         n, nB = self.n, self.nB
         q = np.zeros((len(idx), n))
         if self.initial == "static":
@@ -639,7 +672,7 @@ class BatchedCMSSolver:
         fn(n_steps, self.q, self.qd, self.qdd, self.step_index, self.speed, self.x0, self.t_start,
            self.d, self.dt, np.array(self._a), self.ramp, self.window[0], self.window[1],
            tab.D, self.Z_nodes, tab.x, tab.h, tab.tb.l0, tab.tb.lb, tab.hL, tab.hB, tab.nL, tab.nBr,
-           self.T_M, self.T_C, self.vehicle.M_i, self.m_a,
+           self.T_M, self.T_C, self.direct, self.TR, self.arrow, self.AR, self.BB, self.RR, self.vehicle.M_i, self.m_a,
            blk["Kii"], blk["Kia"], blk["Kaa"], blk["Cii"], blk["Cia"], blk["Caa"], blk["fi0"], blk["fa0"],
            blk["Aii_inv"], blk["R"], blk["RAi"], blk["Wg"], blk["Wgd"],
            irr.C, irr.xb, irr.n_int, irr.x_first, irr.step, irr.active,
@@ -694,7 +727,13 @@ class BatchedCMSSolver:
 
     def _current_rows(self, idx=None):
         if idx is not None:
-            return self.rows(idx=idx)
+            idx = np.atleast_1d(np.asarray(idx, np.intp))
+            c = self._rows_idx_cache
+            if c is not None and np.array_equal(c[0], idx) and np.array_equal(c[1], self.step_index[idx]):
+                return c[2]
+            rows = self.rows(idx=idx)
+            self._rows_idx_cache = (idx.copy(), self.step_index[idx].copy(), rows)
+            return rows
         c = self._rows_cache
         if c is not None and np.array_equal(c[0], self.step_index):
             return c[1]
@@ -804,12 +843,14 @@ def _nb_workspace(Na, nB, n, ni, Nv):
     GdxB = np.empty(Na)
     back = np.empty(ni)
     wt = np.empty(6)
-    return (G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt)
+    Aeff = np.empty((nB, nB))
+    return (G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt,
+            Aeff)
 
 
 @_jit()
 def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
-                 D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, Mi, m_a,
+                 D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
                  Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
                  irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x):
     """Step ``s`` (index into the history outputs) of env ``e``: one Newmark step, the
@@ -822,7 +863,8 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
     n = q.shape[1]
     n_int = th.shape[0]
     a0, a1, a2, a3, a4, a5 = a[0], a[1], a[2], a[3], a[4], a[5]
-    G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt = work
+    G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt, \
+        Aeff = work
     v = speed[e]
     k = step_index[e] + 1
     t = t_start[e] + dt * k
@@ -847,24 +889,27 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
         t4 = t3 * tl
         t5 = t4 * tl
         on = 1.0 if (x >= wlo and x <= whi and x >= -l0 and x <= lb + l0) else 0.0
-        wt[0] = on * (1.0 - 10.0 * t3 + 15.0 * t4 - 6.0 * t5)
-        wt[1] = on * (h * (tl - 6.0 * t3 + 8.0 * t4 - 3.0 * t5))
-        wt[2] = on * (h * h * 0.5 * (t2 - 3.0 * t3 + 3.0 * t4 - t5))
-        wt[3] = on * (10.0 * t3 - 15.0 * t4 + 6.0 * t5)
-        wt[4] = on * (h * (-4.0 * t3 + 7.0 * t4 - 3.0 * t5))
-        wt[5] = on * (h * h * 0.5 * (t3 - 2.0 * t4 + t5))
+        w0 = on * (1.0 - 10.0 * t3 + 15.0 * t4 - 6.0 * t5)
+        w1 = on * (h * (tl - 6.0 * t3 + 8.0 * t4 - 3.0 * t5))
+        w2 = on * (h * h * 0.5 * (t2 - 3.0 * t3 + 3.0 * t4 - t5))
+        w3 = on * (10.0 * t3 - 15.0 * t4 + 6.0 * t5)
+        w4 = on * (h * (-4.0 * t3 + 7.0 * t4 - 3.0 * t5))
+        w5 = on * (h * h * 0.5 * (t3 - 2.0 * t4 + t5))
+        vv = v * v
         for j in range(nB):
-            g0 = wt[0] * D[i, 0, j] + wt[1] * D[i, 1, j] + wt[2] * D[i, 2, j] + \
-                wt[3] * D[i + 1, 0, j] + wt[4] * D[i + 1, 1, j] + wt[5] * D[i + 1, 2, j]
-            g1 = wt[0] * D[i, 1, j] + wt[1] * D[i, 2, j] + wt[2] * D[i, 3, j] + \
-                wt[3] * D[i + 1, 1, j] + wt[4] * D[i + 1, 2, j] + wt[5] * D[i + 1, 3, j]
-            g2 = wt[0] * D[i, 2, j] + wt[1] * D[i, 3, j] + wt[2] * D[i, 4, j] + \
-                wt[3] * D[i + 1, 2, j] + wt[4] * D[i + 1, 3, j] + wt[5] * D[i + 1, 4, j]
+            g0 = w0 * D[i, 0, j] + w1 * D[i, 1, j] + w2 * D[i, 2, j] + \
+                w3 * D[i + 1, 0, j] + w4 * D[i + 1, 1, j] + w5 * D[i + 1, 2, j]
+            g1 = w0 * D[i, 1, j] + w1 * D[i, 2, j] + w2 * D[i, 3, j] + \
+                w3 * D[i + 1, 1, j] + w4 * D[i + 1, 2, j] + w5 * D[i + 1, 3, j]
+            g2 = w0 * D[i, 2, j] + w1 * D[i, 3, j] + w2 * D[i, 4, j] + \
+                w3 * D[i + 1, 2, j] + w4 * D[i + 1, 3, j] + w5 * D[i + 1, 4, j]
             G[ax, j] = g0
             Gd[ax, j] = v * g1
-            Gdd[ax, j] = v * v * g2
-            Z[ax, j] = wt[0] * Zn[i, 0, j] + wt[1] * Zn[i, 1, j] + wt[2] * Zn[i, 2, j] + \
-                wt[3] * Zn[i + 1, 0, j] + wt[4] * Zn[i + 1, 1, j] + wt[5] * Zn[i + 1, 2, j]
+            Gdd[ax, j] = vv * g2
+        if not direct:
+            for j in range(nB):
+                Z[ax, j] = w0 * Zn[i, 0, j] + w1 * Zn[i, 1, j] + w2 * Zn[i, 2, j] + \
+                    w3 * Zn[i + 1, 0, j] + w4 * Zn[i + 1, 1, j] + w5 * Zn[i + 1, 2, j]
         if irract[e]:
             m = irrn[e]
             jj = int(np.floor((x - irrx0[e]) / irrh[e]))
@@ -949,64 +994,140 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
             zeta[oa + ka] = acc
         # W rows of this vehicle
         for ka in range(na):
+            mk = m_a[ka]
             for j in range(nB):
-                acc = m_a[ka] * Gdd[oa + ka, j]
-                for kb in range(na):
-                    acc += Wg[e, jv, ka, kb] * G[oa + kb, j] + Wgd[e, jv, ka, kb] * Gd[oa + kb, j]
-                W[oa + ka, j] = acc
-    # ---- track: y0 = T_M uB + T_C wB + Z^T zeta
-    for j in range(nB):
-        acc = 0.0
-        for l in range(nB):
-            acc += T_M[j, l] * u[l] + T_C[j, l] * w[l]
-        y0[j] = acc
-    for ax in range(Na):
-        zt = zeta[ax]
+                W[oa + ka, j] = mk * Gdd[oa + ka, j]
+            for kb in range(na):
+                wg = Wg[e, jv, ka, kb]
+                wgd = Wgd[e, jv, ka, kb]
+                for j in range(nB):
+                    W[oa + ka, j] += wg * G[oa + kb, j] + wgd * Gd[oa + kb, j]
+    if direct:
+        # ---- track, direct: (A0 + G^T W) xB = M_B uB + C_B wB + G^T zeta, Gaussian elimination (nB x nB);
+        # cost O(Na nB^2 + nB^3), linear in the number of axles (for Na > ~nB cheaper than Woodbury)
         for j in range(nB):
-            y0[j] += Z[ax, j] * zt
-    # ---- Woodbury capacitance system (Na x Na), Gaussian elimination with partial pivoting
-    for aa in range(Na):
-        acc = 0.0
-        for j in range(nB):
-            acc += W[aa, j] * y0[j]
-        rhs[aa] = acc
-        for bb in range(Na):
+            acc = 0.0
+            for l in range(nB):
+                acc += TR[1, j, l] * u[l] + TR[2, j, l] * w[l]
+            q1[j] = acc
+            for l in range(nB):
+                Aeff[j, l] = TR[0, j, l]
+        for ax in range(Na):
+            zt = zeta[ax]
+            for j in range(nB):
+                gj = G[ax, j]
+                q1[j] += gj * zt
+                for l in range(nB):
+                    Aeff[j, l] += gj * W[ax, l]
+        for c in range(nB):
+            p = c
+            best = abs(Aeff[c, c])
+            for rr in range(c + 1, nB):
+                if abs(Aeff[rr, c]) > best:
+                    best = abs(Aeff[rr, c])
+                    p = rr
+            if p != c:
+                for cc in range(nB):
+                    tmp = Aeff[c, cc]
+                    Aeff[c, cc] = Aeff[p, cc]
+                    Aeff[p, cc] = tmp
+                tmp = q1[c]
+                q1[c] = q1[p]
+                q1[p] = tmp
+            piv = Aeff[c, c]
+            for rr in range(c + 1, nB):
+                fct = Aeff[rr, c] / piv
+                if fct != 0.0:
+                    for cc in range(c + 1, nB):
+                        Aeff[rr, cc] -= fct * Aeff[c, cc]
+                    q1[rr] -= fct * q1[c]
+        for c in range(nB - 1, -1, -1):
+            acc = q1[c]
+            for cc in range(c + 1, nB):
+                acc -= Aeff[c, cc] * q1[cc]
+            q1[c] = acc / Aeff[c, c]
+    else:
+        # ---- track: y0 = T_M uB + T_C wB + Z^T zeta  (T_M uB + T_C wB = A0^{-1} (M_B uB + C_B wB))
+        if arrow:  # O(mb mr): arrow-structured M_B, C_B, A0 (Schur complement S on the bridge modes)
+            mbb = BB.shape[1]
+            mrr = nB - mbb
+            for r_ in range(mrr):  # b_r = M_rr u_r + C_rr w_r + M_br^T u_b + C_br^T w_b
+                acc = RR[0, r_] * u[mbb + r_] + RR[1, r_] * w[mbb + r_]
+                for i_ in range(mbb):
+                    acc += AR[0, i_, r_] * u[i_] + AR[1, i_, r_] * w[i_]
+                y0[mbb + r_] = acc
+            for i_ in range(mbb):  # t = b_b - A_br D^{-1} b_r, with b_b = M_bb u_b + C_bb w_b + M_br u_r + C_br w_r
+                acc = 0.0
+                for k_ in range(mbb):
+                    acc += BB[0, i_, k_] * u[k_] + BB[1, i_, k_] * w[k_]
+                for r_ in range(mrr):
+                    acc += AR[0, i_, r_] * u[mbb + r_] + AR[1, i_, r_] * w[mbb + r_] \
+                        - AR[2, i_, r_] * RR[2, r_] * y0[mbb + r_]
+                q1[i_] = acc
+            for i_ in range(mbb):  # x_b = S^{-1} t (t in q1 as scratch)
+                acc = 0.0
+                for k_ in range(mbb):
+                    acc += BB[2, i_, k_] * q1[k_]
+                y0[i_] = acc
+            for r_ in range(mrr):  # x_r = D^{-1} (b_r - A_br^T x_b)
+                acc = y0[mbb + r_]
+                for i_ in range(mbb):
+                    acc -= AR[2, i_, r_] * y0[i_]
+                y0[mbb + r_] = RR[2, r_] * acc
+        else:
+            for j in range(nB):
+                acc = 0.0
+                for l in range(nB):
+                    acc += T_M[j, l] * u[l] + T_C[j, l] * w[l]
+                y0[j] = acc
+        for ax in range(Na):
+            zt = zeta[ax]
+            for j in range(nB):
+                y0[j] += Z[ax, j] * zt
+        # ---- Woodbury capacitance system (Na x Na), Gaussian elimination with partial pivoting
+        for aa in range(Na):
             acc = 0.0
             for j in range(nB):
-                acc += W[aa, j] * Z[bb, j]
-            small[aa, bb] = acc + (1.0 if aa == bb else 0.0)
-    for c in range(Na):
-        p = c
-        best = abs(small[c, c])
-        for rr in range(c + 1, Na):
-            if abs(small[rr, c]) > best:
-                best = abs(small[rr, c])
-                p = rr
-        if p != c:
-            for cc in range(Na):
-                tmp = small[c, cc]
-                small[c, cc] = small[p, cc]
-                small[p, cc] = tmp
-            tmp = rhs[c]
-            rhs[c] = rhs[p]
-            rhs[p] = tmp
-        piv = small[c, c]
-        for rr in range(c + 1, Na):
-            fct = small[rr, c] / piv
-            if fct != 0.0:
-                for cc in range(c + 1, Na):
-                    small[rr, cc] -= fct * small[c, cc]
-                rhs[rr] -= fct * rhs[c]
-    for c in range(Na - 1, -1, -1):
-        acc = rhs[c]
-        for cc in range(c + 1, Na):
-            acc -= small[c, cc] * rhs[cc]
-        rhs[c] = acc / small[c, c]
-    for j in range(nB):
-        acc = y0[j]
+                acc += W[aa, j] * y0[j]
+            rhs[aa] = acc
+            for bb in range(Na):
+                acc = 0.0
+                for j in range(nB):
+                    acc += W[aa, j] * Z[bb, j]
+                small[aa, bb] = acc + (1.0 if aa == bb else 0.0)
+        for c in range(Na):
+            p = c
+            best = abs(small[c, c])
+            for rr in range(c + 1, Na):
+                if abs(small[rr, c]) > best:
+                    best = abs(small[rr, c])
+                    p = rr
+            if p != c:
+                for cc in range(Na):
+                    tmp = small[c, cc]
+                    small[c, cc] = small[p, cc]
+                    small[p, cc] = tmp
+                tmp = rhs[c]
+                rhs[c] = rhs[p]
+                rhs[p] = tmp
+            piv = small[c, c]
+            for rr in range(c + 1, Na):
+                fct = small[rr, c] / piv
+                if fct != 0.0:
+                    for cc in range(c + 1, Na):
+                        small[rr, cc] -= fct * small[c, cc]
+                    rhs[rr] -= fct * rhs[c]
+        for c in range(Na - 1, -1, -1):
+            acc = rhs[c]
+            for cc in range(c + 1, Na):
+                acc -= small[c, cc] * rhs[cc]
+            rhs[c] = acc / small[c, c]
+        for j in range(nB):
+            q1[j] = y0[j]
         for ax in range(Na):
-            acc -= Z[ax, j] * rhs[ax]
-        q1[j] = acc
+            ra = rhs[ax]
+            for j in range(nB):
+                q1[j] -= Z[ax, j] * ra
     for ax in range(Na):
         s_g = 0.0
         s_gd = 0.0
@@ -1073,7 +1194,7 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
 
 @_jit()
 def _nb_env(e, n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
-            D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, Mi, m_a,
+            D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
             Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
             irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x):
     """``n_steps`` Newmark steps of env ``e`` (scratch allocated once)."""
@@ -1085,30 +1206,30 @@ def _nb_env(e, n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ra
     work = _nb_workspace(Na, nB, n, ni, Nv)
     for s in range(n_steps):
         _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
-                     D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, Mi, m_a,
+                     D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
                      Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
                      irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x)
 
 
 @_jit()
 def _nb_steps(n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
-              D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, Mi, m_a,
+              D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
               Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
               irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x):
     for e in range(q.shape[0]):
         _nb_env(e, n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
-                D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, Mi, m_a,
+                D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
                 Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
                 irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x)
 
 
 @_jit(parallel=True)
 def _nb_steps_par(n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
-                  D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, Mi, m_a,
+                  D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
                   Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
                   irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x):
     for e in _prange(q.shape[0]):
         _nb_env(e, n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
-                D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, Mi, m_a,
+                D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
                 Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
                 irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x)

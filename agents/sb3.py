@@ -61,8 +61,38 @@ def split_hyperparams(hp: dict):
         norm = None
     if "policy_kwargs" in hp:
         hp["policy_kwargs"] = _eval_kwargs(hp["policy_kwargs"])
+    for key in ("learning_rate", "clip_range"):
+        if isinstance(hp.get(key), str):
+            hp[key] = linear_schedule(hp[key], key)
     noise_type, noise_std = hp.pop("noise_type", None), hp.pop("noise_std", None)
     return hp, n_envs, n_timesteps, norm, (noise_type, noise_std)
+
+
+class LinearSchedule:
+    """rl-zoo3's ``lin_<value>``: ``value * progress_remaining`` (1 at the start, 0 at the end).
+    A class, not a closure, so that a saved model can be loaded again (picklable)."""
+
+    def __init__(self, initial: float):
+        self.initial = float(initial)
+
+    def __call__(self, progress_remaining: float) -> float:
+        return progress_remaining * self.initial
+
+    def __repr__(self):
+        return f"lin_{self.initial:g}"
+
+
+def linear_schedule(text: str, key: str = "learning_rate") -> LinearSchedule:
+    """Parse ``"lin_3e-4"`` into a :class:`LinearSchedule`; anything else is an error naming ``key``."""
+    if not text.startswith("lin_"):
+        raise ValueError(f"{key} = {text!r} is invalid: give a number or 'lin_<number>' (rl-zoo3 linear schedule)")
+    try:
+        value = float(text[4:])
+    except ValueError:
+        raise ValueError(f"{key} = {text!r} is invalid: 'lin_' must be followed by a number") from None
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"{key} = {text!r} is invalid: the initial value must be in (0, inf)")
+    return LinearSchedule(value)
 
 
 def action_noise(noise, n_actions: int):

@@ -70,3 +70,21 @@ def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
     assert f"resuming from {out / 'checkpoint'} at {at_kill} steps" in r.stderr
     final = json.loads(state_file.read_text())["num_timesteps"]
     assert final >= at_kill + 300
+
+
+def test_hyperparameter_overrides_and_linear_schedules():
+    import pickle
+
+    from agents.sb3 import linear_schedule, split_hyperparams
+    from train import parse_hyperparams
+
+    hp = parse_hyperparams(["learning_rate:lin_1e-3", "use_sde:True", "n_steps:256", "clip_range:lin_0.2"])
+    assert hp == {"learning_rate": "lin_1e-3", "use_sde": True, "n_steps": 256, "clip_range": "lin_0.2"}
+    kw, *_ = split_hyperparams(hp)
+    lr = pickle.loads(pickle.dumps(kw["learning_rate"]))   # saved models pickle their schedules
+    assert lr(1.0) == pytest.approx(1e-3) and lr(0.25) == pytest.approx(2.5e-4) and kw["clip_range"](0.5) == 0.1
+    for bad in ("3e-4", "lin_x", "lin_-1", "cos_1e-3"):
+        with pytest.raises(ValueError, match="learning_rate"):
+            linear_schedule(bad)
+    with pytest.raises(SystemExit):
+        parse_hyperparams(["no_colon"])

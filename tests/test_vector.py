@@ -283,6 +283,24 @@ def test_compiled_env_input_checks_and_pickling():
 
 
 @needs_numba
+def test_parallel_vector_env_equals_serial():
+    """Chunks of envs on numba's threads: bit-identical to the serial compiled interval."""
+    kw = dict(speed_range=(85.0, 90.0))
+    ser, par = TrainTrackBridgeVectorEnv(5, **kw), TrainTrackBridgeVectorEnv(5, parallel=True, **kw)
+    o1, _ = ser.reset(seed=4)
+    o2, _ = par.reset(seed=4)
+    rng = np.random.default_rng(0)
+    n_done = 0
+    for _ in range(120):
+        a = rng.uniform(-1, 1, (5,) + ser.single_action_space.shape).astype(np.float32)
+        r1, r2 = ser.step(a), par.step(a)
+        for x, y in zip(r1[:4], r2[:4]):
+            assert np.array_equal(x, y)
+        n_done += int(r1[2].sum())
+    assert n_done >= 5
+
+
+@needs_numba
 def test_small_inverse_kernel():
     from ttb_env.envs.kernel import _nb_inv
 

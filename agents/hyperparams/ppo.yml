@@ -12,7 +12,7 @@ ttb_env/TrainTrackBridge-v0: &ppo-default
   # advantages with far less irregularity-driven noise than gamma 0.98 / lambda 0.95
   gamma: 0.9
   gae_lambda: 0.8
-  learning_rate: !!float 1e-3
+  learning_rate: lin_1e-3   # rl-zoo3 linear schedule: 1e-3 decaying to 0 (a constant 1e-3 drifted late in a 1M run)
   clip_range: 0.2
   ent_coef: 0.0
   # generalized state-dependent exploration: noise held for 4 control steps (40 ms) instead of

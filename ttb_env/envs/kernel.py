@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from ..solver.batched import _jit, _nb_env_step, _nb_workspace
+from ..solver.batched import _jit, _nb_env_step, _nb_workspace, _prange
 
 
 #: Columns of :func:`interval`'s ``out``: the step's reward terms and flags, then the running
@@ -139,7 +139,22 @@ def _scale(u, lo, hi):
 
 
 @_jit()
-def interval(active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_b, sos,
+def interval(*args):
+    """One control interval of every active env, serially (see :func:`_interval_range`)."""
+    _interval_range(0, args[0].shape[0], *args)
+
+
+@_jit(parallel=True)
+def interval_parallel(n_chunks, *args):
+    """:func:`interval` with the envs split into ``n_chunks`` contiguous chunks run on numba's threads
+    (every env writes only its own rows; each chunk has its own scratch arrays)."""
+    N = args[0].shape[0]
+    for ch in _prange(n_chunks):
+        _interval_range(ch * N // n_chunks, (ch + 1) * N // n_chunks, *args)
+
+
+@_jit()
+def _interval_range(e_lo, e_hi, active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_b, sos,
              # solver state and constants (as BatchedCMSSolver._step_numba passes them)
              q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
              D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
@@ -152,7 +167,7 @@ def interval(active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_b, sos,
              max_stroke, effort_sum, elapsed, n_clipped, rec_i, n_tot, rec_az, rec_deck,
              # scratch and outputs
              cout, xout, dummy3, obs, out):
-    """One control interval of every ``active`` env.
+    """One control interval of the ``active`` envs among ``e_lo <= e < e_hi``.
 
     ``cfg``: float64 array ``[k_lo, k_hi, c_lo, c_hi, stroke_limit, a_ref, w_pitch, w_stroke, w_effort,
     safety_stroke_factor, safety_penalty, weighted, L_pivot, x_end_last, vel_estimates, full_state,
@@ -191,7 +206,7 @@ def interval(active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_b, sos,
     Aii = np.empty((ni, ni))
     inv = np.empty((ni, ni))
     work = _nb_workspace(d.shape[0], nB, n, ni, Nv)
-    for e in range(N):
+    for e in range(e_lo, e_hi):
         if not active[e]:
             continue
         # ---- commands -> suspension settings (a non-finite command: flag it, leave the env as it is)
@@ -397,6 +412,16 @@ def interval(active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_b, sos,
             for j in range(n):
                 obs[e, o + j] = q[e, j]
                 obs[e, o + n + j] = qd[e, j]
+
+
+def num_threads() -> int:
+    """numba's thread count (1 without numba)."""
+    try:
+        import numba
+
+        return int(numba.get_num_threads())
+    except ImportError:  # pragma: no cover
+        return 1
 
 
 def config_vector(env_cfg: dict, proto, consts) -> np.ndarray:

@@ -114,8 +114,21 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
     parameters, solver settings, irregularity, control interval and bounds, reward
     weights.  ``render_mode="rgb_array"`` draws the deformed track and bridge and the train.
 
+    ``backend`` (not a configuration key: it changes speed, not the model):
+
+    | backend | solver | step cost (default id) |
+    |---|---|---|
+    | ``"compiled"`` | :mod:`ttb_env.envs.kernel`: shapes tabulated (quintic Hermite, ~1e-10 relative), the whole control interval in one numba call | ~0.1 ms |
+    | ``"exact"`` | :class:`~ttb_env.solver.cms.CMSSolver` (analytic shapes) with numpy bookkeeping; needed for rendering and for reading ``env.solver`` as a ``CMSSolver`` | ~1 ms |
+    | ``"auto"`` (default) | ``"compiled"`` if numba is installed and ``render_mode`` is None, else ``"exact"`` | |
+
+    Both give the same episodes to ~1e-9 relative (tested to 1e-6, ``docs/performance.md``).
+    With ``"compiled"``, ``env.solver`` is the underlying one-env
+    :class:`~ttb_env.solver.batched.BatchedCMSSolver` and a non-finite state ends the episode
+    as a safety violation (the exact solver raises ``FloatingPointError``).
+
     ## Version History
-    * v0: initial release.
+    * v0: initial release; ``backend`` added (same dynamics, compiled by default).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}

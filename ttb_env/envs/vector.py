@@ -64,6 +64,9 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         steps, filter, metrics, rewards, observation) as one compiled call
         (:mod:`ttb_env.envs.kernel`); ``False`` keeps the numpy bookkeeping around the compiled
         solver steps (the reference it is tested against).
+    parallel : bool
+        With the numba backend, spread the envs over numba's threads (``NUMBA_NUM_THREADS``, default
+        one per core) in contiguous chunks; results are identical to the serial run.
     **kwargs
         Any key of :func:`ttb_env.envs.config.default_config`, as for the single env.
     """
@@ -71,7 +74,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs: int = 1, render_mode=None, backend: str = "auto", shape_dx: float = 0.1,
-                 fused: bool = True, **kwargs):
+                 fused: bool = True, parallel: bool = False, **kwargs):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs = {num_envs!r} is invalid: valid range is [1, inf)")
         if render_mode is not None:
@@ -143,6 +146,8 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
             self._kf0 = vm.loads(vm.k0)
             self._kout = np.zeros((N, len(kernel.OUT_FIELDS)))
             self._kargs = None
+            n_threads = kernel.num_threads() if parallel else 1
+            self._n_chunks = min(N, 4 * n_threads) if n_threads > 1 else 1
             self._kcout = np.zeros((1, N, s.Na))
             self._kxout = np.zeros((1, N, 2, s.Na))
             self._kd3 = np.zeros((1, 1, 1))
@@ -443,11 +448,14 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         """Run the compiled interval on validated float64 actions ``a`` (N, n_act); returns the
         kernel's ``out`` array (N, 9): reward, r_acc, r_stroke, r_effort, r_safety, violation,
         lift_off, over_stroke, done.  Observations land in ``self._obs``."""
-        from .kernel import interval
+        from .kernel import interval, interval_parallel
 
         if self._kargs is None:
             self._kargs = self._kernel_args()
-        interval(active, a, *self._kargs)
+        if self._n_chunks > 1:
+            interval_parallel(self._n_chunks, active, a, *self._kargs)
+        else:
+            interval(active, a, *self._kargs)
         self.solver._rows_cache = None
         return self._kout
 

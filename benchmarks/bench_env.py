@@ -91,7 +91,7 @@ def bench_sb3(env_id, n, kind, duration):
         venv.close()
 
 
-def bench_batched(env_id, n, duration, backend="auto", fused=True):
+def bench_batched(env_id, n, duration, backend="auto", fused=True, parallel=False):
     import gymnasium as gym
 
     from ttb_env.envs.vector import TrainTrackBridgeVectorEnv
@@ -101,7 +101,7 @@ def bench_batched(env_id, n, duration, backend="auto", fused=True):
     gc.collect()
     tracemalloc.start()
     t0 = time.perf_counter()
-    venv = TrainTrackBridgeVectorEnv(n, backend=backend, fused=fused, **gym.spec(env_id).kwargs)
+    venv = TrainTrackBridgeVectorEnv(n, backend=backend, fused=fused, parallel=parallel, **gym.spec(env_id).kwargs)
     venv.reset(seed=0)
     t_reset = time.perf_counter() - t0
     mem = tracemalloc.get_traced_memory()[0] / 2**20 / n  # includes the shared tables, spread over n
@@ -114,7 +114,8 @@ def bench_batched(env_id, n, duration, backend="auto", fused=True):
         return n
 
     rate = _timed(step, duration)
-    kind = venv.solver.backend + (", fused" if fused and venv.solver.backend == "numba" else "")
+    kind = venv.solver.backend + (", fused" if fused and venv.solver.backend == "numba" else "") \
+        + (f", {venv._n_chunks} chunks" if parallel and getattr(venv, "_n_chunks", 1) > 1 else "")
     out = dict(rate=rate, mem_mb_per_env=mem, build_reset_s=t_reset, backend=kind)
     venv.close()
     gc.collect()
@@ -129,6 +130,8 @@ def main(argv=None):
     ap.add_argument("--batch-sizes", type=int, nargs="+", default=[1, 16, 256, 1024])
     ap.add_argument("--backend", default="auto", choices=["auto", "numpy", "numba"])
     ap.add_argument("--no-subproc", action="store_true", help="skip SubprocVecEnv")
+    ap.add_argument("--parallel-sizes", type=int, nargs="*", default=[256, 1024],
+                    help="batch sizes also measured with the envs spread over numba's threads")
     ap.add_argument("--unfused", type=int, nargs="*", default=[16],
                     help="batch sizes also measured without the compiled interval (numpy bookkeeping)")
     ap.add_argument("--json", help="write the results to this file")
@@ -158,6 +161,9 @@ def main(argv=None):
             r = bench_batched(env_id, n, args.duration, args.backend)
             rows.append((f"batched ({r['backend']})", n, r["rate"], r["mem_mb_per_env"]))
             extra[n] = r
+        for n in args.parallel_sizes:  # envs spread over numba's threads
+            r = bench_batched(env_id, n, args.duration, "numba", parallel=True)
+            rows.append((f"batched ({r['backend']})", n, r["rate"], r["mem_mb_per_env"]))
         if args.unfused:  # the compiled solver steps with the numpy bookkeeping around them
             for n in args.unfused:
                 r = bench_batched(env_id, n, args.duration, "numba", fused=False)

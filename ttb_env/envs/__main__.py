@@ -19,6 +19,8 @@ def steps_per_second(env_id: str, n_steps: int, seed: int = 0) -> tuple[float, i
     env = gym.make(env_id)
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
+    env.step(np.zeros(env.action_space.shape))  # warm-up (loads or compiles the kernel)
+    env.reset(seed=seed)
     episodes = 0
     t0 = time.perf_counter()
     for _ in range(n_steps):
@@ -35,11 +37,12 @@ def main(argv=None):
     ap.add_argument("--ids", nargs="*", default=sorted(ENV_CONFIGS))
     ap.add_argument("--render", help="save one rendering (PNG) of the default env mid-episode")
     a = ap.parse_args(argv)
-    print(f"{'env id':<34}{'obs':>5}{'act':>5}{'steps/s':>10}{'episodes':>10}")
+    print(f"{'env id':<34}{'backend':>9}{'obs':>5}{'act':>5}{'steps/s':>10}{'episodes':>10}")
     for env_id in a.ids:
         env = gym.make(env_id)
         sps, eps = steps_per_second(env_id, a.steps)
-        print(f"{env_id:<34}{env.observation_space.shape[0]:>5}{env.action_space.shape[0]:>5}{sps:>10.0f}{eps:>10}")
+        print(f"{env_id:<34}{env.unwrapped.backend:>9}{env.observation_space.shape[0]:>5}"
+              f"{env.action_space.shape[0]:>5}{sps:>10.0f}{eps:>10}")
     if a.render:
         import matplotlib
 

@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from ..solver.batched import _jit, _nb_env_step, _nb_workspace, _prange
+from ..solver.batched import _jit, _nb_env_step, _nb_gauss_solve, _nb_workspace, _prange
 
 
 #: Columns of :func:`interval`'s ``out``: the step's reward terms and flags, then the running
@@ -39,33 +39,18 @@ OUT_BAD_ACTION = 19
 
 @_jit()
 def _nb_inv(A, out):
-    """``out = A^{-1}`` by Gauss-Jordan elimination with partial pivoting (small dense ``A``, overwritten)."""
+    """``out = A^{-1}`` (small dense ``A``), one column at a time by :func:`_nb_gauss_solve`."""
     n = A.shape[0]
-    for i in range(n):
-        for j in range(n):
-            out[i, j] = 1.0 if i == j else 0.0
-    for c in range(n):
-        p = c
-        best = abs(A[c, c])
-        for r in range(c + 1, n):
-            if abs(A[r, c]) > best:
-                best = abs(A[r, c])
-                p = r
-        if p != c:
-            for j in range(n):
-                A[c, j], A[p, j] = A[p, j], A[c, j]
-                out[c, j], out[p, j] = out[p, j], out[c, j]
-        piv = 1.0 / A[c, c]
-        for j in range(n):
-            A[c, j] *= piv
-            out[c, j] *= piv
-        for r in range(n):
-            if r != c:
-                f = A[r, c]
-                if f != 0.0:
-                    for j in range(n):
-                        A[r, j] -= f * A[c, j]
-                        out[r, j] -= f * out[c, j]
+    Ac = np.empty((n, n))
+    col = np.empty(n)
+    for j in range(n):
+        for i in range(n):
+            col[i] = 1.0 if i == j else 0.0
+            for k in range(n):
+                Ac[i, k] = A[i, k]
+        _nb_gauss_solve(Ac, col, n)
+        for i in range(n):
+            out[i, j] = col[i]
 
 
 @_jit()

@@ -420,19 +420,19 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
 
     def _step_core(self, actions, active):
         """Step the ``active`` sub-envs: the compiled interval (numba backend) or the numpy path."""
-        if self.solver.backend == "numba" and self.fused:
-            return self._step_core_fused(actions, active)
-        return self._step_core_numpy(actions, active)
-
-    def _step_core_fused(self, actions, active):
-        """:meth:`_step_core_numpy` as one compiled call (:func:`ttb_env.envs.kernel.interval`)."""
         N = self.num_envs
-        a = np.asarray(actions, dtype=np.float64).reshape(N, -1)
-        if a.shape[1:] != self.single_action_space.shape:
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (N,) + self.single_action_space.shape:
             raise ValueError(f"actions shape {np.shape(actions)} is invalid: expected "
                              f"{(N,) + self.single_action_space.shape}")
         if not np.all(np.isfinite(a[active])):
             raise ValueError("actions are invalid: every command must be finite, in [-1, 1]")
+        if self.solver.backend == "numba" and self.fused:
+            return self._step_core_fused(a, active)
+        return self._step_core_numpy(a, active)
+
+    def _step_core_fused(self, a, active):
+        """:meth:`_step_core_numpy` as one compiled call (:func:`ttb_env.envs.kernel.interval`)."""
         clipped = np.where(active, np.count_nonzero(np.abs(a) > 1.0, axis=1), 0)
         out = self._interval(a, active)
         reward = out[:, 0].copy()
@@ -492,17 +492,12 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         fm[fin] = True
         info.update(_masked({"sperling_wz": wz, "bridge_acc_peak_en1990": en, "en1990_level": lvl}, fm))
 
-    def _step_core_numpy(self, actions, active):
-        """Step the ``active`` sub-envs (the others are advanced too but their results are discarded)."""
+    def _step_core_numpy(self, a, active):
+        """Step the ``active`` sub-envs (the others are advanced too but their results are discarded);
+        ``a``: validated float64 actions (N, n_act)."""
         self._kargs = None
         self._k_now, self._c_now = self.solver.k.copy(), self.solver.c.copy()
         N, cfg, s = self.num_envs, self.config, self.solver
-        a = np.asarray(actions, dtype=np.float64).reshape(N, -1)
-        if a.shape[1:] != self.single_action_space.shape:
-            raise ValueError(f"actions shape {np.shape(actions)} is invalid: expected "
-                             f"{(N,) + self.single_action_space.shape}")
-        if not np.all(np.isfinite(a[active])):
-            raise ValueError("actions are invalid: every command must be finite, in [-1, 1]")
         a = np.where(active[:, None], a, 0.0)
         clipped = np.count_nonzero(np.abs(a) > 1.0, axis=1)
         self._n_clipped += np.where(active, clipped, 0)

@@ -816,6 +816,39 @@ except Exception:  # pragma: no cover
 
 
 @_jit()
+def _nb_gauss_solve(A, b, n):
+    """Solve ``A[:n, :n] x = b[:n]`` in place (``b`` becomes ``x``, ``A`` is overwritten) by Gaussian
+    elimination with partial pivoting: the small dense systems of the compiled kernels."""
+    for c in range(n):
+        p = c
+        best = abs(A[c, c])
+        for rr in range(c + 1, n):
+            if abs(A[rr, c]) > best:
+                best = abs(A[rr, c])
+                p = rr
+        if p != c:
+            for cc in range(n):
+                tmp = A[c, cc]
+                A[c, cc] = A[p, cc]
+                A[p, cc] = tmp
+            tmp = b[c]
+            b[c] = b[p]
+            b[p] = tmp
+        piv = A[c, c]
+        for rr in range(c + 1, n):
+            fct = A[rr, c] / piv
+            if fct != 0.0:
+                for cc in range(c + 1, n):
+                    A[rr, cc] -= fct * A[c, cc]
+                b[rr] -= fct * b[c]
+    for c in range(n - 1, -1, -1):
+        acc = b[c]
+        for cc in range(c + 1, n):
+            acc -= A[c, cc] * b[cc]
+        b[c] = acc / A[c, c]
+
+
+@_jit()
 def _nb_workspace(Na, nB, n, ni, Nv):
     """Scratch arrays of :func:`_nb_env_step` (allocated once per call of the stepping loops)."""
     G = np.empty((Na, nB))
@@ -1019,33 +1052,7 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
                 q1[j] += gj * zt
                 for l in range(nB):
                     Aeff[j, l] += gj * W[ax, l]
-        for c in range(nB):
-            p = c
-            best = abs(Aeff[c, c])
-            for rr in range(c + 1, nB):
-                if abs(Aeff[rr, c]) > best:
-                    best = abs(Aeff[rr, c])
-                    p = rr
-            if p != c:
-                for cc in range(nB):
-                    tmp = Aeff[c, cc]
-                    Aeff[c, cc] = Aeff[p, cc]
-                    Aeff[p, cc] = tmp
-                tmp = q1[c]
-                q1[c] = q1[p]
-                q1[p] = tmp
-            piv = Aeff[c, c]
-            for rr in range(c + 1, nB):
-                fct = Aeff[rr, c] / piv
-                if fct != 0.0:
-                    for cc in range(c + 1, nB):
-                        Aeff[rr, cc] -= fct * Aeff[c, cc]
-                    q1[rr] -= fct * q1[c]
-        for c in range(nB - 1, -1, -1):
-            acc = q1[c]
-            for cc in range(c + 1, nB):
-                acc -= Aeff[c, cc] * q1[cc]
-            q1[c] = acc / Aeff[c, c]
+        _nb_gauss_solve(Aeff, q1, nB)
     else:
         # ---- track: y0 = T_M uB + T_C wB + Z^T zeta  (T_M uB + T_C wB = A0^{-1} (M_B uB + C_B wB))
         if arrow:  # O(mb mr): arrow-structured M_B, C_B, A0 (Schur complement S on the bridge modes)
@@ -1095,33 +1102,7 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
                 for j in range(nB):
                     acc += W[aa, j] * Z[bb, j]
                 small[aa, bb] = acc + (1.0 if aa == bb else 0.0)
-        for c in range(Na):
-            p = c
-            best = abs(small[c, c])
-            for rr in range(c + 1, Na):
-                if abs(small[rr, c]) > best:
-                    best = abs(small[rr, c])
-                    p = rr
-            if p != c:
-                for cc in range(Na):
-                    tmp = small[c, cc]
-                    small[c, cc] = small[p, cc]
-                    small[p, cc] = tmp
-                tmp = rhs[c]
-                rhs[c] = rhs[p]
-                rhs[p] = tmp
-            piv = small[c, c]
-            for rr in range(c + 1, Na):
-                fct = small[rr, c] / piv
-                if fct != 0.0:
-                    for cc in range(c + 1, Na):
-                        small[rr, cc] -= fct * small[c, cc]
-                    rhs[rr] -= fct * rhs[c]
-        for c in range(Na - 1, -1, -1):
-            acc = rhs[c]
-            for cc in range(c + 1, Na):
-                acc -= small[c, cc] * rhs[cc]
-            rhs[c] = acc / small[c, c]
+        _nb_gauss_solve(small, rhs, Na)
         for j in range(nB):
             q1[j] = y0[j]
         for ax in range(Na):

@@ -1,0 +1,157 @@
+"""Where the time of one env step goes: the compiled single env taken apart.
+
+    OPENBLAS_NUM_THREADS=1 python benchmarks/profile_env.py [--id ttb_env/TrainTrackBridge-v0] [--duration 2]
+
+Times, per env step (one control interval) of the default backend, with random actions:
+
+* ``solver``: the ``n_sub`` compiled Newmark steps alone (``BatchedCMSSolver.step`` of one env,
+  20 env steps per call);
+* ``interval``: the whole compiled interval (commands, vehicle blocks, solver steps, filter,
+  metrics, reward, observation) without the call overhead;
+* ``call``: numba's dispatch of the ~100 arguments (an interval with no active env);
+* ``python``: ``env.step`` minus the interval (validation, info dict, gymnasium wrappers);
+* ``reset``: one ``env.reset()`` (new speed, new irregularity profile: spectral draw, chirp-z
+  tabulation, cubic spline; static equilibrium), spread over the mean episode length;
+
+and the resulting bound on env steps per second; the plain baseline (``backend="exact"``)
+is measured in the same run.  Each figure is the best of 5 blocks (least disturbed by load).  Also the multiply-adds of one solver step, counted from the
+sizes, and the rate they imply.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+
+def per_call(fn, duration, blocks=5):
+    """Seconds per call of ``fn``: the best of ``blocks`` blocks of ``duration / blocks`` s each
+    (the minimum is the figure least disturbed by other load on a shared machine)."""
+    fn()
+    best = float("inf")
+    for _ in range(blocks):
+        n, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < duration / blocks:
+            fn()
+            n += 1
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best
+
+
+def flops_per_solver_step(s):
+    """Multiply-adds of one compiled Newmark step (Woodbury path) from the model sizes."""
+    Na, nB, n, ni, na, Nv = s.Na, s.nB, s.n, s.n_i, s.n_a, s.Nv
+    mb, mr = s.mb, s.nB - s.mb
+    rows = Na * nB * (18 + (0 if s.direct else 6))          # S, S', S'' (and Z) by quintic Hermite
+    pred = 6 * n + 3 * Na * nB                                 # predictors, G w, G u, G' w
+    veh = Nv * (na * (3 * na + ni) + ni * (2 * ni + 3 * na) + 2 * ni * ni + na * ni) + Na * nB * (1 + 2 * na)
+    free = (6 * mb * mr + 2 * mb * mb + 2 * mr) if s.arrow else 2 * nB * nB
+    if s.direct:
+        track = Na * nB * nB + nB ** 3 / 3 + 2 * nB * nB
+    else:
+        track = free + Na * nB + Na * Na * nB + Na * nB + Na ** 3 / 3 + Na * nB
+    back = 2 * Na * nB + Nv * (2 * ni * na + ni * ni) + 3 * n
+    contact = Na * nB * 6 + Nv * na * (2 * ni + 2 * na)
+    return dict(rows=rows, predictors=pred, vehicles=veh, track=track, back=back, contact=contact)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--id", default="ttb_env/TrainTrackBridge-v0")
+    ap.add_argument("--duration", type=float, default=2.0)
+    a = ap.parse_args(argv)
+    import gymnasium as gym
+
+    import ttb_env  # noqa: F401
+
+    env = gym.make(a.id)
+    u = env.unwrapped
+    if u.backend != "compiled":
+        raise SystemExit("profile_env.py: the compiled backend needs numba (pip install numba)")
+    rng = np.random.default_rng(0)
+    acts = rng.uniform(-1, 1, (256,) + env.action_space.shape)
+    env.reset(seed=0)
+    k = [0]
+
+    def env_step():
+        k[0] += 1
+        _, _, term, trunc, _ = env.step(acts[k[0] % 256])
+        if term or trunc:
+            env.reset()
+
+    # full step incl. resets; episode length
+    t_step = per_call(env_step, a.duration)
+    lengths = []
+    env.reset(seed=1)
+    for _ in range(5):
+        n, done = 0, False
+        while not done:
+            done = env.step(acts[n % 256])[2]
+            n += 1
+        lengths.append(n)
+        env.reset()
+    ep_len = float(np.mean(lengths))
+    t_reset = per_call(lambda: env.reset(), a.duration)
+    core, s = u._core, u.solver
+    on, off = np.ones(1, bool), np.zeros(1, bool)
+    a64 = acts[:, None, :].astype(np.float64)
+
+    def interval_call():
+        k[0] += 1
+        core._interval(a64[k[0] % 256], on)
+
+    env.reset(seed=2)
+    t_interval_call = per_call(interval_call, a.duration / 2)  # runs past the episode end: same cost
+    t_call = per_call(lambda: core._interval(a64[0], off), a.duration / 2)
+    reps, t_solver = 20, float("inf")  # 20 env steps of solver steps per call: the call overhead spread thin
+    t_end = time.perf_counter() + a.duration / 2
+    while time.perf_counter() < t_end:
+        env.reset(seed=2)                  # (outside the timed part)
+        t0 = time.perf_counter()
+        s.step(u.n_sub * reps)
+        t_solver = min(t_solver, (time.perf_counter() - t0) / reps)
+    base = gym.make(a.id, backend="exact")
+    base.reset(seed=0)
+    kb = [0]
+
+    def base_step():
+        kb[0] += 1
+        _, _, term, trunc, _ = base.step(acts[kb[0] % 256])
+        if term or trunc:
+            base.reset()
+
+    t_base = per_call(base_step, a.duration)
+    t_int = t_interval_call - t_call
+    t_reset_per_step = t_reset / ep_len
+    t_python = t_step - t_interval_call - t_reset_per_step
+    us = 1e6
+    print(f"{a.id}: {u.Nv} vehicles, {s.Na} axles, nB = {s.nB} track DOFs (mb {s.mb}), n = {s.n}, "
+          f"{u.n_sub} solver steps per env step, mean episode {ep_len:.0f} steps; "
+          f"track solve {'direct' if s.direct else 'woodbury'}, arrow map {s.arrow}; load {os.getloadavg()[0]:.1f}")
+    rows = [("solver steps (n_sub x compiled step)", t_solver),
+            ("rest of the interval (blocks, filter, metrics, reward, obs)", t_int - t_solver),
+            ("numba call of the interval (argument dispatch)", t_call),
+            ("python env.step around it (checks, info, wrappers)", t_python),
+            ("reset, per step (one reset / episode length)", t_reset_per_step)]
+    print(f"| {'part':60s} | {'us / env step':>13s} | {'share':>6s} |")
+    print(f"|{'-' * 62}|{'-' * 15}|{'-' * 8}|")
+    for name, t in rows:
+        print(f"| {name:60s} | {t * us:13.1f} | {t / t_step:6.1%} |")
+    print(f"| {'total (measured env.step incl. resets)':60s} | {t_step * us:13.1f} | {1:6.0%} |")
+    print(f"\nenv steps/s: compiled {1 / t_step:.0f}, exact baseline {1 / t_base:.0f} "
+          f"(x{t_base / t_step:.1f}); reset {t_reset * 1e3:.2f} ms")
+    f = flops_per_solver_step(s)
+    tot = sum(f.values())
+    print(f"multiply-adds per solver step: {tot:.0f} ({', '.join(f'{k} {v:.0f}' for k, v in f.items())}); "
+          f"{tot * u.n_sub / (t_solver * 1e9):.2f} G multiply-adds/s in the solver")
+    print(f"bound without any overhead (solver steps only): {1 / t_solver:.0f} env steps/s; "
+          f"without resets and Python: {1 / t_interval_call:.0f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,815 @@
+"""Every numba-compiled kernel of ttb_env, in one module.
+
+* the Newmark step of :class:`~ttb_env.solver.batched.BatchedCMSSolver` (``_nb_env_step`` and
+  its drivers ``_nb_env``, ``_nb_steps``, ``_nb_steps_par``);
+* the environments' compiled control interval (``interval``, ``interval_parallel``,
+  documented in :mod:`ttb_env.envs.kernel`).
+
+They live together because numba's on-disk cache (``cache=True``) checks only the source
+file of the function it loads: a kernel cached in one file would keep using an old copy of a
+kernel it calls from another.  Pure functions of plain arrays; without numba the decorators
+are no-ops and nothing here is called (the numpy paths are used instead).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+# --------------------------------------------------------------------------- solver step
+#
+# The same step as BatchedCMSSolver._step_numpy, written as loops over one env (all its
+# steps at once, so that env's data stay in cache), compiled by numba when it imports.
+# Without numba the functions below stay plain Python and are never called.
+
+#: LLVM fast-math flags of the compiled kernels: reassociation and fused multiply-add let the
+#: dot products over modes vectorise (AVX2/AVX-512); no "nnan"/"ninf", so non-finite states are
+#: still detected.  Changes results at round-off level only (tested against numpy to 1e-11).
+FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
+
+try:  # pragma: no cover - exercised when numba is installed
+    import numba as _numba
+
+    def _jit(parallel=False):
+        return _numba.njit(cache=True, fastmath=FASTMATH, parallel=parallel, nogil=True)
+
+    _prange = _numba.prange
+except Exception:  # pragma: no cover
+    _numba = None
+
+    def _jit(parallel=False):
+        return lambda f: f
+
+    _prange = range
+
+
+@_jit()
+def _nb_gauss_solve(A, b, n):
+    """Solve ``A[:n, :n] x = b[:n]`` in place (``b`` becomes ``x``, ``A`` is overwritten) by Gaussian
+    elimination with partial pivoting: the small dense systems of the compiled kernels."""
+    for c in range(n):
+        p = c
+        best = abs(A[c, c])
+        for rr in range(c + 1, n):
+            if abs(A[rr, c]) > best:
+                best = abs(A[rr, c])
+                p = rr
+        if p != c:
+            for cc in range(n):
+                tmp = A[c, cc]
+                A[c, cc] = A[p, cc]
+                A[p, cc] = tmp
+            tmp = b[c]
+            b[c] = b[p]
+            b[p] = tmp
+        piv = A[c, c]
+        for rr in range(c + 1, n):
+            fct = A[rr, c] / piv
+            if fct != 0.0:
+                for cc in range(c + 1, n):
+                    A[rr, cc] -= fct * A[c, cc]
+                b[rr] -= fct * b[c]
+    for c in range(n - 1, -1, -1):
+        acc = b[c]
+        for cc in range(c + 1, n):
+            acc -= A[c, cc] * b[cc]
+        b[c] = acc / A[c, c]
+
+
+@_jit()
+def _nb_workspace(Na, nB, n, ni, Nv):
+    """Scratch arrays of :func:`_nb_env_step` (allocated once per call of the stepping loops)."""
+    G = np.empty((Na, nB))
+    Gd = np.empty((Na, nB))
+    Gdd = np.empty((Na, nB))
+    Z = np.empty((Na, nB))
+    W = np.empty((Na, nB))
+    r = np.empty(Na)
+    rd = np.empty(Na)
+    rdd = np.empty(Na)
+    u = np.empty(n)
+    w = np.empty(n)
+    Gw = np.empty(Na)
+    GuB = np.empty(Na)
+    GdwB = np.empty(Na)
+    za = np.empty(Na)
+    zeta = np.empty(Na)
+    bi = np.empty(ni)
+    yi = np.empty(Nv * ni)
+    y0 = np.empty(nB)
+    small = np.empty((Na, Na))
+    rhs = np.empty(Na)
+    q1 = np.empty(n)
+    GxB = np.empty(Na)
+    GdxB = np.empty(Na)
+    back = np.empty(ni)
+    wt = np.empty(6)
+    Aeff = np.empty((nB, nB))
+    return (G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt,
+            Aeff)
+
+
+@_jit()
+def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
+                 D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
+                 Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
+                 irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x):
+    """Step ``s`` (index into the history outputs) of env ``e``: one Newmark step, the
+    algorithm of ``BatchedCMSSolver._step_numpy`` for one env; ``work`` from :func:`_nb_workspace`."""
+    nB = D.shape[2]
+    Na = d.shape[0]
+    Nv = Kii.shape[1]
+    ni = Kii.shape[2]
+    na = Kaa.shape[2]
+    n = q.shape[1]
+    n_int = th.shape[0]
+    a0, a1, a2, a3, a4, a5 = a[0], a[1], a[2], a[3], a[4], a[5]
+    G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt, \
+        Aeff = work
+    v = speed[e]
+    k = step_index[e] + 1
+    t = t_start[e] + dt * k
+    # ---- axle rows by quintic Hermite interpolation, irregularity by its spline
+    for ax in range(Na):
+        x = x0[e] + v * t - d[ax]
+        if x < 0.0:
+            f = (x + l0) / hL
+        elif x < lb:
+            f = nL + x / hB
+        else:
+            f = nL + nBr + (x - lb) / hL
+        i = int(np.floor(f))
+        if i < 0:
+            i = 0
+        elif i > n_int - 1:
+            i = n_int - 1
+        h = th[i]
+        tl = (x - tx[i]) / h
+        t2 = tl * tl
+        t3 = t2 * tl
+        t4 = t3 * tl
+        t5 = t4 * tl
+        on = 1.0 if (x >= wlo and x <= whi and x >= -l0 and x <= lb + l0) else 0.0
+        w0 = on * (1.0 - 10.0 * t3 + 15.0 * t4 - 6.0 * t5)
+        w1 = on * (h * (tl - 6.0 * t3 + 8.0 * t4 - 3.0 * t5))
+        w2 = on * (h * h * 0.5 * (t2 - 3.0 * t3 + 3.0 * t4 - t5))
+        w3 = on * (10.0 * t3 - 15.0 * t4 + 6.0 * t5)
+        w4 = on * (h * (-4.0 * t3 + 7.0 * t4 - 3.0 * t5))
+        w5 = on * (h * h * 0.5 * (t3 - 2.0 * t4 + t5))
+        vv = v * v
+        for j in range(nB):
+            g0 = w0 * D[i, 0, j] + w1 * D[i, 1, j] + w2 * D[i, 2, j] + \
+                w3 * D[i + 1, 0, j] + w4 * D[i + 1, 1, j] + w5 * D[i + 1, 2, j]
+            g1 = w0 * D[i, 1, j] + w1 * D[i, 2, j] + w2 * D[i, 3, j] + \
+                w3 * D[i + 1, 1, j] + w4 * D[i + 1, 2, j] + w5 * D[i + 1, 3, j]
+            g2 = w0 * D[i, 2, j] + w1 * D[i, 3, j] + w2 * D[i, 4, j] + \
+                w3 * D[i + 1, 2, j] + w4 * D[i + 1, 3, j] + w5 * D[i + 1, 4, j]
+            G[ax, j] = g0
+            Gd[ax, j] = v * g1
+            Gdd[ax, j] = vv * g2
+        if not direct:
+            for j in range(nB):
+                Z[ax, j] = w0 * Zn[i, 0, j] + w1 * Zn[i, 1, j] + w2 * Zn[i, 2, j] + \
+                    w3 * Zn[i + 1, 0, j] + w4 * Zn[i + 1, 1, j] + w5 * Zn[i + 1, 2, j]
+        if irract[e]:
+            m = irrn[e]
+            jj = int(np.floor((x - irrx0[e]) / irrh[e]))
+            if jj < 0:
+                jj = 0
+            elif jj > m - 1:
+                jj = m - 1
+            for _ in range(3):
+                if x < irrxb[e, jj] and jj > 0:
+                    jj -= 1
+                elif x >= irrxb[e, jj + 1] and jj < m - 1:
+                    jj += 1
+            sl = x - irrxb[e, jj]
+            c3, c2, c1, c0 = irrC[e, jj, 0], irrC[e, jj, 1], irrC[e, jj, 2], irrC[e, jj, 3]
+            s2 = sl * sl
+            rv = c0 + c1 * sl + c2 * s2 + c3 * (s2 * sl)
+            r1 = v * (c1 + c2 * sl * 2.0 + c3 * s2 * 3.0)
+            r2 = v * v * (c2 * 2.0 + c3 * sl * 6.0)
+            if ramp > 0.0:
+                tt = t - t_start[e]
+                tau = min(max(tt, 0.0), ramp)
+                om = np.pi / (2.0 * ramp)
+                s0 = np.sin(om * tau) ** 2
+                s1 = om * np.sin(2 * om * tau) if tt < ramp else 0.0
+                sg = 2 * om * om * np.cos(2 * om * tau) if tt < ramp else 0.0
+                r[ax] = s0 * rv
+                rd[ax] = s0 * r1 + s1 * rv
+                rdd[ax] = s0 * r2 + 2 * s1 * r1 + sg * rv
+            else:
+                r[ax] = rv
+                rd[ax] = r1
+                rdd[ax] = r2
+        else:
+            r[ax] = 0.0
+            rd[ax] = 0.0
+            rdd[ax] = 0.0
+    # ---- Newmark predictors
+    for j in range(n):
+        u[j] = a0 * q[e, j] + a2 * qd[e, j] + a3 * qdd[e, j]
+        w[j] = a1 * q[e, j] + a4 * qd[e, j] + a5 * qdd[e, j]
+    for ax in range(Na):
+        s_gw = 0.0
+        s_gu = 0.0
+        s_gdw = 0.0
+        for j in range(nB):
+            s_gw += G[ax, j] * w[j]
+            s_gu += G[ax, j] * u[j]
+            s_gdw += Gd[ax, j] * w[j]
+        Gw[ax] = s_gw
+        GuB[ax] = s_gu
+        GdwB[ax] = s_gdw
+    # ---- vehicle elimination, per vehicle
+    for jv in range(Nv):
+        oa = jv * na
+        oi = nB + jv * ni
+        for ka in range(na):
+            acc = fa0[e, jv, ka]
+            for kb in range(na):
+                acc += Caa[e, jv, ka, kb] * Gw[oa + kb] - Kaa[e, jv, ka, kb] * r[oa + kb] \
+                    - Caa[e, jv, ka, kb] * rd[oa + kb]
+            for ki in range(ni):
+                acc += Cia[e, jv, ki, ka] * w[oi + ki]
+            acc += m_a[ka] * (GuB[oa + ka] + 2.0 * GdwB[oa + ka] - rdd[oa + ka])
+            za[oa + ka] = acc
+        for ki in range(ni):
+            acc = fi0[e, jv, ki]
+            for kj in range(ni):
+                acc += Mi[ki, kj] * u[oi + kj] + Cii[e, jv, ki, kj] * w[oi + kj]
+            for ka in range(na):
+                acc += Cia[e, jv, ki, ka] * Gw[oa + ka] - Kia[e, jv, ki, ka] * r[oa + ka] \
+                    - Cia[e, jv, ki, ka] * rd[oa + ka]
+            bi[ki] = acc
+        for ki in range(ni):
+            acc = 0.0
+            for kj in range(ni):
+                acc += Aii_inv[e, jv, ki, kj] * bi[kj]
+            yi[jv * ni + ki] = acc
+        for ka in range(na):
+            acc = za[oa + ka]
+            for ki in range(ni):
+                acc -= RAi[e, jv, ka, ki] * bi[ki]
+            zeta[oa + ka] = acc
+        # W rows of this vehicle
+        for ka in range(na):
+            mk = m_a[ka]
+            for j in range(nB):
+                W[oa + ka, j] = mk * Gdd[oa + ka, j]
+            for kb in range(na):
+                wg = Wg[e, jv, ka, kb]
+                wgd = Wgd[e, jv, ka, kb]
+                for j in range(nB):
+                    W[oa + ka, j] += wg * G[oa + kb, j] + wgd * Gd[oa + kb, j]
+    if direct:
+        # ---- track, direct: (A0 + G^T W) xB = M_B uB + C_B wB + G^T zeta, Gaussian elimination (nB x nB);
+        # cost O(Na nB^2 + nB^3), linear in the number of axles (for Na > ~nB cheaper than Woodbury)
+        for j in range(nB):
+            acc = 0.0
+            for l in range(nB):
+                acc += TR[1, j, l] * u[l] + TR[2, j, l] * w[l]
+            q1[j] = acc
+            for l in range(nB):
+                Aeff[j, l] = TR[0, j, l]
+        for ax in range(Na):
+            zt = zeta[ax]
+            for j in range(nB):
+                gj = G[ax, j]
+                q1[j] += gj * zt
+                for l in range(nB):
+                    Aeff[j, l] += gj * W[ax, l]
+        _nb_gauss_solve(Aeff, q1, nB)
+    else:
+        # ---- track: y0 = T_M uB + T_C wB + Z^T zeta  (T_M uB + T_C wB = A0^{-1} (M_B uB + C_B wB))
+        if arrow:  # O(mb mr): arrow-structured M_B, C_B, A0 (Schur complement S on the bridge modes)
+            mbb = BB.shape[1]
+            mrr = nB - mbb
+            for r_ in range(mrr):  # b_r = M_rr u_r + C_rr w_r + M_br^T u_b + C_br^T w_b
+                acc = RR[0, r_] * u[mbb + r_] + RR[1, r_] * w[mbb + r_]
+                for i_ in range(mbb):
+                    acc += AR[0, i_, r_] * u[i_] + AR[1, i_, r_] * w[i_]
+                y0[mbb + r_] = acc
+            for i_ in range(mbb):  # t = b_b - A_br D^{-1} b_r, with b_b = M_bb u_b + C_bb w_b + M_br u_r + C_br w_r
+                acc = 0.0
+                for k_ in range(mbb):
+                    acc += BB[0, i_, k_] * u[k_] + BB[1, i_, k_] * w[k_]
+                for r_ in range(mrr):
+                    acc += AR[0, i_, r_] * u[mbb + r_] + AR[1, i_, r_] * w[mbb + r_] \
+                        - AR[2, i_, r_] * RR[2, r_] * y0[mbb + r_]
+                q1[i_] = acc
+            for i_ in range(mbb):  # x_b = S^{-1} t (t in q1 as scratch)
+                acc = 0.0
+                for k_ in range(mbb):
+                    acc += BB[2, i_, k_] * q1[k_]
+                y0[i_] = acc
+            for r_ in range(mrr):  # x_r = D^{-1} (b_r - A_br^T x_b)
+                acc = y0[mbb + r_]
+                for i_ in range(mbb):
+                    acc -= AR[2, i_, r_] * y0[i_]
+                y0[mbb + r_] = RR[2, r_] * acc
+        else:
+            for j in range(nB):
+                acc = 0.0
+                for l in range(nB):
+                    acc += T_M[j, l] * u[l] + T_C[j, l] * w[l]
+                y0[j] = acc
+        for ax in range(Na):
+            zt = zeta[ax]
+            for j in range(nB):
+                y0[j] += Z[ax, j] * zt
+        # ---- Woodbury capacitance system (Na x Na), Gaussian elimination with partial pivoting
+        for aa in range(Na):
+            acc = 0.0
+            for j in range(nB):
+                acc += W[aa, j] * y0[j]
+            rhs[aa] = acc
+            for bb in range(Na):
+                acc = 0.0
+                for j in range(nB):
+                    acc += W[aa, j] * Z[bb, j]
+                small[aa, bb] = acc + (1.0 if aa == bb else 0.0)
+        _nb_gauss_solve(small, rhs, Na)
+        for j in range(nB):
+            q1[j] = y0[j]
+        for ax in range(Na):
+            ra = rhs[ax]
+            for j in range(nB):
+                q1[j] -= Z[ax, j] * ra
+    for ax in range(Na):
+        s_g = 0.0
+        s_gd = 0.0
+        for j in range(nB):
+            s_g += G[ax, j] * q1[j]
+            s_gd += Gd[ax, j] * q1[j]
+        GxB[ax] = s_g
+        GdxB[ax] = s_gd
+    for jv in range(Nv):
+        oa = jv * na
+        for ki in range(ni):
+            acc = 0.0
+            for ka in range(na):
+                acc += Rm[e, jv, ka, ki] * GxB[oa + ka] + Cia[e, jv, ki, ka] * GdxB[oa + ka]
+            back[ki] = acc
+        for ki in range(ni):
+            acc = yi[jv * ni + ki]
+            for kj in range(ni):
+                acc -= Aii_inv[e, jv, ki, kj] * back[kj]
+            q1[nB + jv * ni + ki] = acc
+    # ---- Newmark update
+    for j in range(n):
+        qdd1 = a0 * (q1[j] - q[e, j]) - a2 * qd[e, j] - a3 * qdd[e, j]
+        qd[e, j] = qd[e, j] + dt * (0.5 * qdd[e, j] + 0.5 * qdd1)
+        qdd[e, j] = qdd1
+        q[e, j] = q1[j]
+    step_index[e] = k
+    if want_q:
+        for j in range(n):
+            qout[s, e, j] = q[e, j]
+    if want_a:
+        for j in range(n):
+            aout[s, e, j] = qdd[e, j]
+    if want_c or want_x:  # axle state and contact forces (Eq. 21) with the new state and rows
+        for jv in range(Nv):
+            oa = jv * na
+            oi = nB + jv * ni
+            for ka in range(na):
+                ax = oa + ka
+                sg = 0.0
+                sgd = 0.0
+                sgdd = 0.0
+                for j in range(nB):
+                    sg += G[ax, j] * q[e, j]
+                    sgd += Gd[ax, j] * q[e, j] + G[ax, j] * qd[e, j]
+                    sgdd += Gdd[ax, j] * q[e, j] + 2.0 * Gd[ax, j] * qd[e, j] + G[ax, j] * qdd[e, j]
+                GxB[ax] = sg + r[ax]
+                GdxB[ax] = sgd + rd[ax]
+                rhs[ax] = sgdd + rdd[ax]
+                if want_x:
+                    xout[s, e, 0, ax] = GxB[ax]
+                    xout[s, e, 1, ax] = GdxB[ax]
+            if not want_c:
+                continue
+            for ka in range(na):
+                ax = oa + ka
+                acc = fa0[e, jv, ka] - m_a[ka] * rhs[ax]
+                for ki in range(ni):
+                    acc -= Cia[e, jv, ki, ka] * qd[e, oi + ki] + Kia[e, jv, ki, ka] * q[e, oi + ki]
+                for kb in range(na):
+                    acc -= Caa[e, jv, ka, kb] * GdxB[oa + kb] + Kaa[e, jv, ka, kb] * GxB[oa + kb]
+                cout[s, e, ka + oa] = acc
+
+
+@_jit()
+def _nb_env(e, n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
+            D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
+            Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
+            irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x):
+    """``n_steps`` Newmark steps of env ``e`` (scratch allocated once)."""
+    nB = D.shape[2]
+    Na = d.shape[0]
+    Nv = Kii.shape[1]
+    ni = Kii.shape[2]
+    n = q.shape[1]
+    work = _nb_workspace(Na, nB, n, ni, Nv)
+    for s in range(n_steps):
+        _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
+                     D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
+                     Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
+                     irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x)
+
+
+@_jit()
+def _nb_steps(n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
+              D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
+              Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
+              irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x):
+    for e in range(q.shape[0]):
+        _nb_env(e, n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
+                D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
+                Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
+                irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x)
+
+
+@_jit(parallel=True)
+def _nb_steps_par(n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
+                  D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
+                  Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
+                  irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x):
+    for e in _prange(q.shape[0]):
+        _nb_env(e, n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
+                D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
+                Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
+                irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x)
+
+
+# --------------------------------------------------------------------------- environment interval
+
+#: Columns of :func:`interval`'s ``out``: the step's reward terms and flags, then the running
+#: metrics of ``TrainTrackBridgeEnv``'s ``info`` (worst car), time [s] and this step's clipped count.
+OUT_FIELDS = ("reward", "reward_acc", "reward_stroke", "reward_effort", "reward_safety", "safety_violation",
+              "lift_off", "over_stroke", "done", "body_acc_rms", "body_acc_peak", "a_w", "bridge_acc_peak",
+              "bridge_disp_peak", "min_contact_force", "max_stroke", "control_effort", "t", "clipped",
+              "bad_action")
+OUT_BAD_ACTION = 19
+
+
+@_jit()
+def _nb_inv(A, out):
+    """``out = A^{-1}`` (small dense ``A``), one column at a time by :func:`_nb_gauss_solve`."""
+    n = A.shape[0]
+    Ac = np.empty((n, n))
+    col = np.empty(n)
+    for j in range(n):
+        for i in range(n):
+            col[i] = 1.0 if i == j else 0.0
+            for k in range(n):
+                Ac[i, k] = A[i, k]
+        _nb_gauss_solve(Ac, col, n)
+        for i in range(n):
+            out[i, j] = col[i]
+
+
+@_jit()
+def _nb_blocks(e, k, c, B, k0, delta_s, f0, Mi, m_a, a0, a1,
+               Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd, Kv, Cv, Aii, inv):
+    """Vehicle blocks of env ``e`` from its ``k``, ``c`` (N/m, N s/m; shape (Nv, n_e)): the
+    formulas of ``BatchedCMSSolver._build_train_blocks``.  ``Kv, Cv`` (n_v, n_v), ``Aii, inv``
+    (n_i, n_i): scratch."""
+    n_e, n_v = B.shape
+    Nv = k.shape[1]
+    ni = Kii.shape[2]
+    na = Kaa.shape[2]
+    for jv in range(Nv):
+        for i in range(n_v):
+            for j in range(n_v):
+                sk = 0.0
+                sc = 0.0
+                for el in range(n_e):
+                    bb = B[el, i] * B[el, j]
+                    sk += bb * k[e, jv, el]
+                    sc += bb * c[e, jv, el]
+                Kv[i, j] = sk
+                Cv[i, j] = sc
+        for i in range(n_v):
+            acc = f0[i]
+            for el in range(n_e):
+                acc += B[el, i] * (k[e, jv, el] - k0[el]) * delta_s[el]
+            if i < ni:
+                fi0[e, jv, i] = acc
+            else:
+                fa0[e, jv, i - ni] = acc
+        for i in range(ni):
+            for j in range(ni):
+                Kii[e, jv, i, j] = Kv[i, j]
+                Cii[e, jv, i, j] = Cv[i, j]
+                Aii[i, j] = Kv[i, j] + a0 * Mi[i, j] + a1 * Cv[i, j]
+            for j in range(na):
+                Kia[e, jv, i, j] = Kv[i, ni + j]
+                Cia[e, jv, i, j] = Cv[i, ni + j]
+        for i in range(na):
+            for j in range(na):
+                Kaa[e, jv, i, j] = Kv[ni + i, ni + j]
+                Caa[e, jv, i, j] = Cv[ni + i, ni + j]
+        _nb_inv(Aii, inv)
+        for i in range(ni):
+            for j in range(ni):
+                Aii_inv[e, jv, i, j] = inv[i, j]
+        for a in range(na):          # R = (Kia + a1 Cia)^T, RAi = R Aii^{-1}
+            for i in range(ni):
+                Rm[e, jv, a, i] = Kv[i, ni + a] + a1 * Cv[i, ni + a]
+            for i in range(ni):
+                acc = 0.0
+                for j in range(ni):
+                    acc += Rm[e, jv, a, j] * inv[j, i]
+                RAi[e, jv, a, i] = acc
+        for a in range(na):          # Wg = Kaa + a1 Caa + a0 Ma - RAi R^T ; Wgd = Caa + 2 a1 Ma - RAi Cia
+            for b in range(na):
+                s1 = 0.0
+                s2 = 0.0
+                for i in range(ni):
+                    s1 += RAi[e, jv, a, i] * Rm[e, jv, b, i]
+                    s2 += RAi[e, jv, a, i] * Cv[i, ni + b]
+                ma = m_a[a] if a == b else 0.0
+                Wg[e, jv, a, b] = Kv[ni + a, ni + b] + a1 * Cv[ni + a, ni + b] + a0 * ma - s1
+                Wgd[e, jv, a, b] = Cv[ni + a, ni + b] + 2.0 * a1 * ma - s2
+
+
+@_jit()
+def _scale(u, lo, hi):
+    return 1.0 + u * (hi - 1.0) if u >= 0.0 else 1.0 + u * (1.0 - lo)
+
+
+@_jit()
+def interval(*args):
+    """One control interval of every active env, serially (see :func:`_interval_range`)."""
+    _interval_range(0, args[0].shape[0], *args)
+
+
+@_jit(parallel=True)
+def interval_parallel(n_chunks, *args):
+    """:func:`interval` with the envs split into ``n_chunks`` contiguous chunks run on numba's threads
+    (every env writes only its own rows; each chunk has its own scratch arrays)."""
+    N = args[0].shape[0]
+    for ch in _prange(n_chunks):
+        _interval_range(ch * N // n_chunks, (ch + 1) * N // n_chunks, *args)
+
+
+@_jit()
+def _interval_range(e_lo, e_hi, active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_b, sos,
+             # solver state and constants (as BatchedCMSSolver._step_numba passes them)
+             q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
+             D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
+             Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
+             irrC, irrxb, irrn, irrx0, irrh, irract,
+             # vehicle data for the blocks
+             k, c, B, k0, c0, delta_s, f0,
+             # env state (updated in place)
+             u_now, fz, v_est, sum_az2, sum_aw2, peak_az, bridge_acc_peak, bridge_disp_peak, min_contact,
+             max_stroke, effort_sum, elapsed, n_clipped, rec_i, n_tot, rec_az, rec_deck,
+             # scratch and outputs
+             cout, xout, dummy3, obs, out):
+    """One control interval of the ``active`` envs among ``e_lo <= e < e_hi``.
+
+    ``cfg``: float64 array ``[k_lo, k_hi, c_lo, c_hi, stroke_limit, a_ref, w_pitch, w_stroke, w_effort,
+    safety_stroke_factor, safety_penalty, weighted, L_pivot, x_end_last, vel_estimates, full_state,
+    vel_hp_c, A_SCALE, RATE_SCALE, SPEED_SCALE, VEL_SCALE]``.
+    ``out`` (N, len(OUT_FIELDS)) receives :data:`OUT_FIELDS` per active env (flags as 0/1);
+    ``obs`` (N, n_obs) float32 receives the observations (active envs only).
+    """
+    Nv = k.shape[1]
+    n_ctrl = ctrl_idx.shape[0]
+    n_e = B.shape[0]
+    n_v = B.shape[1]
+    ni = Kii.shape[2]
+    nB = D.shape[2]
+    mb = rows_b.shape[1]
+    na = Kaa.shape[2]
+    n = q.shape[1]
+    n_sec = sos.shape[0]
+    m = Nv * n_ctrl
+    k_lo, k_hi, c_lo, c_hi = cfg[0], cfg[1], cfg[2], cfg[3]
+    stroke_limit, a_ref, w_pitch, w_stroke, w_effort = cfg[4], cfg[5], cfg[6], cfg[7], cfg[8]
+    s_factor, s_penalty, weighted, L = cfg[9], cfg[10], cfg[11] > 0.5, cfg[12]
+    x_end_last, vel_est_on, full_state, vc = cfg[13], cfg[14] > 0.5, cfg[15] > 0.5, cfg[16]
+    A_S, R_S, S_S, V_S = cfg[17], cfg[18], cfg[19], cfg[20]
+    a0, a1 = a[0], a[1]
+    sig = np.empty(2 * Nv)
+    wsig = np.empty(2 * Nv)
+    ms = np.empty(2 * Nv)
+    stroke = np.empty((Nv, n_e))
+    rate = np.empty((Nv, n_e))
+    vv = np.empty(n_v)
+    vd = np.empty(n_v)
+    ua = np.empty(act.shape[1])
+    Kv = np.empty((n_v, n_v))
+    Cv = np.empty((n_v, n_v))
+    Aii = np.empty((ni, ni))
+    inv = np.empty((ni, ni))
+    work = _nb_workspace(d.shape[0], nB, n, ni, Nv)
+    for e in range(e_lo, e_hi):
+        if not active[e]:
+            continue
+        # ---- commands -> suspension settings (a non-finite command: flag it, leave the env as it is)
+        bad = False
+        for i in range(act.shape[1]):
+            if not np.isfinite(act[e, i]):
+                bad = True
+        out[e, OUT_BAD_ACTION] = 1.0 if bad else 0.0
+        if bad:
+            continue
+        clipped = 0
+        for i in range(act.shape[1]):
+            ui = act[e, i]
+            if abs(ui) > 1.0:
+                clipped += 1
+            ui = min(max(ui, -1.0), 1.0)
+            ua[i] = ui
+            u_now[e, i] = ui
+        n_clipped[e] += clipped
+        changed = False
+        for jv in range(Nv):
+            for ic in range(n_ctrl):
+                el = ctrl_idx[ic]
+                kn = k0[el] * _scale(ua[jv * n_ctrl + ic], k_lo, k_hi)
+                cn = c0[el] * _scale(ua[m + jv * n_ctrl + ic], c_lo, c_hi)
+                if kn != k[e, jv, el] or cn != c[e, jv, el]:
+                    changed = True
+                k[e, jv, el] = kn
+                c[e, jv, el] = cn
+        if changed:
+            _nb_blocks(e, k, c, B, k0, delta_s, f0, Mi, m_a, a0, a1,
+                       Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd, Kv, Cv, Aii, inv)
+        # ---- solver steps and per-sample bookkeeping
+        for j in range(2 * Nv):
+            ms[j] = 0.0
+        safe = True
+        for s in range(n_sub):
+            _nb_env_step(e, 0, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
+                         D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
+                         Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
+                         irrC, irrxb, irrn, irrx0, irrh, irract, cout, True, dummy3, False, dummy3, False,
+                         xout, True)
+            for jv in range(Nv):
+                sig[jv] = qdd[e, iz[jv]]
+                sig[Nv + jv] = qdd[e, ip[jv]] * L
+            for j in range(2 * Nv):
+                v_est[e, j] += dt * (sig[j] - vc * v_est[e, j])
+                x = sig[j]          # Wk cascade, DF2T per section (state layout of WeightingFilter._M)
+                col = e * 2 * Nv + j
+                for sc in range(n_sec):
+                    y = sos[sc, 0] * x + fz[2 * sc, col]
+                    fz[2 * sc, col] = sos[sc, 1] * x - sos[sc, 4] * y + fz[2 * sc + 1, col]
+                    fz[2 * sc + 1, col] = sos[sc, 2] * x - sos[sc, 5] * y
+                    x = y
+                fz[2 * n_sec, col] = x
+                wsig[j] = x
+                if weighted:
+                    ms[j] += wsig[j] * wsig[j]
+                else:
+                    ms[j] += sig[j] * sig[j]
+            ri = rec_i[e]
+            keep = ri < n_tot[e] and ri < rec_az.shape[1]
+            for jv in range(Nv):
+                az = sig[jv]
+                if keep:
+                    rec_az[e, ri, jv] = az
+                sum_az2[e, jv] += az * az
+                sum_aw2[e, jv] += wsig[jv] * wsig[jv]
+                if abs(az) > peak_az[e, jv]:
+                    peak_az[e, jv] = abs(az)
+            acc_max = 0.0
+            for p in range(rows_b.shape[0]):
+                dk = 0.0
+                for j in range(mb):
+                    dk += rows_b[p, j] * qdd[e, j]
+                if keep:
+                    rec_deck[e, ri, p] = dk
+                if abs(dk) > acc_max:
+                    acc_max = abs(dk)
+            rec_i[e] = ri + 1
+            disp = 0.0
+            for j in range(mb):
+                disp += rows_b[1, j] * q[e, j]
+            if acc_max > bridge_acc_peak[e]:
+                bridge_acc_peak[e] = acc_max
+            if abs(disp) > bridge_disp_peak[e]:
+                bridge_disp_peak[e] = abs(disp)
+            for ax in range(cout.shape[2]):
+                if cout[0, e, ax] < min_contact[e]:
+                    min_contact[e] = cout[0, e, ax]
+            for j in range(n):
+                if not np.isfinite(q[e, j]):
+                    safe = False
+            if not safe:
+                break
+        # ---- rewards and flags
+        r_acc = 0.0
+        for jv in range(Nv):
+            r_acc += (ms[jv] + w_pitch * ms[Nv + jv]) / n_sub
+        r_acc = r_acc / Nv / (a_ref * a_ref)
+        # strokes and rates of every element, from the axle state of the last step
+        r_stroke = 0.0
+        mx = 0.0
+        over = False
+        for jv in range(Nv):
+            oi = nB + jv * ni
+            for i in range(ni):
+                vv[i] = q[e, oi + i]
+                vd[i] = qd[e, oi + i]
+            for i in range(na):
+                vv[ni + i] = xout[0, e, 0, jv * na + i]
+                vd[ni + i] = xout[0, e, 1, jv * na + i]
+            for el in range(n_e):
+                s1 = 0.0
+                s2 = 0.0
+                for i in range(n_v):
+                    s1 += B[el, i] * vv[i]
+                    s2 += B[el, i] * vd[i]
+                stroke[jv, el] = s1 - delta_s[el]
+                rate[jv, el] = s2
+            for ic in range(n_ctrl):
+                st = stroke[jv, ctrl_idx[ic]]
+                scl = st / stroke_limit
+                ex = abs(scl) - 1.0
+                if ex > 0.0:
+                    r_stroke += ex * ex
+                if abs(st) > mx or not np.isfinite(st):
+                    mx = abs(st)
+                if abs(scl) > s_factor:
+                    over = True
+        r_stroke /= (Nv * n_ctrl)
+        r_effort = 0.0
+        for i in range(act.shape[1]):
+            r_effort += ua[i] * ua[i]
+        r_effort /= act.shape[1]
+        elapsed[e] += 1
+        effort_sum[e] += r_effort
+        if mx > max_stroke[e] or not np.isfinite(mx):
+            max_stroke[e] = mx
+        lift_off = min_contact[e] < 0.0
+        violation = (not safe) or lift_off or over or not np.isfinite(r_acc)
+        r_safety = -s_penalty if violation else 0.0
+        if not np.isfinite(r_acc):
+            r_acc = 0.0
+        reward = -(r_acc + w_stroke * r_stroke + w_effort * r_effort) + r_safety
+        t = t_start[e] + dt * step_index[e]
+        x_last = x0[e] + speed[e] * t - d[d.shape[0] - 1]
+        done = violation or x_last >= x_end_last - 1e-9
+        out[e, 0] = reward
+        out[e, 1] = r_acc
+        out[e, 2] = r_stroke
+        out[e, 3] = r_effort
+        out[e, 4] = r_safety
+        out[e, 5] = 1.0 if violation else 0.0
+        out[e, 6] = 1.0 if lift_off else 0.0
+        out[e, 7] = 1.0 if over else 0.0
+        out[e, 8] = 1.0 if done else 0.0
+        # running metrics of the worst car (the info of TrainTrackBridgeEnv)
+        nrec = max(rec_i[e], 1)
+        w_rms = 0.0
+        w_peak = 0.0
+        w_aw = 0.0
+        for jv in range(Nv):
+            w_rms = max(w_rms, sum_az2[e, jv])
+            w_peak = max(w_peak, peak_az[e, jv])
+            w_aw = max(w_aw, sum_aw2[e, jv])
+        out[e, 9] = np.sqrt(w_rms / nrec)
+        out[e, 10] = w_peak
+        out[e, 11] = np.sqrt(w_aw / nrec)
+        out[e, 12] = bridge_acc_peak[e]
+        out[e, 13] = bridge_disp_peak[e]
+        out[e, 14] = min_contact[e]
+        out[e, 15] = max_stroke[e]
+        out[e, 16] = effort_sum[e] / max(elapsed[e], 1)
+        out[e, 17] = t
+        out[e, 18] = clipped
+        # ---- observation
+        if not safe:
+            for i in range(obs.shape[1]):
+                obs[e, i] = 0.0
+            continue
+        o = 0
+        for jv in range(Nv):
+            obs[e, o] = qdd[e, iz[jv]] / A_S
+            obs[e, o + 1] = qdd[e, ip[jv]] * L / A_S
+            o += 2
+            for ic in range(n_ctrl):
+                obs[e, o + ic] = stroke[jv, ctrl_idx[ic]] / stroke_limit
+                obs[e, o + n_ctrl + ic] = rate[jv, ctrl_idx[ic]] / R_S
+                obs[e, o + 2 * n_ctrl + ic] = u_now[e, jv * n_ctrl + ic]
+                obs[e, o + 3 * n_ctrl + ic] = u_now[e, m + jv * n_ctrl + ic]
+            o += 4 * n_ctrl
+        x_first = x0[e] - d[d.shape[0] - 1]
+        frac = (x_last - x_first) / (x_end_last - x_first)
+        obs[e, o] = min(max(frac, 0.0), 1.0)
+        obs[e, o + 1] = speed[e] / S_S
+        o += 2
+        if vel_est_on:
+            for j in range(2 * Nv):
+                obs[e, o + j] = v_est[e, j] / V_S
+            o += 2 * Nv
+        if full_state:
+            for j in range(n):
+                obs[e, o + j] = q[e, j]
+                obs[e, o + n + j] = qd[e, j]

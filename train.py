@@ -113,7 +113,7 @@ def make_env(env_id, n_envs, seed, env_kwargs, norm_kwargs, vecnorm_path=None):
 def train(a) -> Path:
     import torch
 
-    from agents.evaluation import HELD_OUT_SEEDS, NormalizedPolicy, evaluate, summarize
+    from agents.evaluation import VALIDATION_SEEDS, NormalizedPolicy, evaluate, summarize
     from agents.sb3 import (action_noise, algo_class, atomic_write_text, load_hyperparams, make_callbacks,
                             read_checkpoint_state, save_checkpoint, split_hyperparams)
 
@@ -160,15 +160,13 @@ def train(a) -> Path:
         model = Algo(policy, venv, seed=a.seed, device=a.device, verbose=0, tensorboard_log=str(out / "tb"), **kw)
         done = 0
 
-    n_eval_during = 5
-    eval_seeds_during = HELD_OUT_SEEDS[:n_eval_during]
-
-    def eval_fn(m):
-        eps = evaluate(NormalizedPolicy(m, _frozen(vecnorm)), a.env, eval_seeds_during, env_kwargs)
+    def eval_fn(m):  # validation episodes (seeds 900..909), not the held-out test seeds
+        eps = evaluate(NormalizedPolicy(m, _frozen(vecnorm)), a.env, VALIDATION_SEEDS, env_kwargs)
         s = summarize(eps)
         return {"mean_return": s["return"][0], "a_w": s["a_w"][0], "sperling_wz": s["sperling_wz"][0]}
 
-    callbacks = make_callbacks(ckpt, a.checkpoint_freq, vecnorm, eval_fn, a.eval_freq, out / "eval_log.csv")
+    callbacks = make_callbacks(ckpt, a.checkpoint_freq, vecnorm, eval_fn, a.eval_freq, out / "eval_log.csv",
+                               best_dir=out / "best")
     remaining = max(0, n_timesteps - done)
     t0 = time.time()
     if remaining > 0:
@@ -216,6 +214,13 @@ def final_comparison(model, vecnorm, a, env_kwargs, out: Path, train_time: float
         "skyhook": evaluate(baselines.Skyhook.from_env(env), a.env, seeds, env_kwargs),
         f"{a.algo} (trained)": evaluate(NormalizedPolicy(model, _frozen(vecnorm)), a.env, seeds, env_kwargs),
     }
+    best = out / "best" / "best.json"
+    if best.exists():  # the model with the best validation return during training
+        from agents.evaluation import load_policy
+
+        step = json.loads(best.read_text())["timesteps"]
+        results[f"{a.algo} (best on validation, {step} steps)"] = evaluate(
+            load_policy(str(out / "best" / "model.zip"), env, device=a.device), a.env, seeds, env_kwargs)
     table = comparison_table(results, "passive")
     header = (f"{a.algo} on {a.env}, {model.num_timesteps} training steps ({train_time / 60:.1f} min), "
               f"{len(seeds)} held-out episodes (seeds {seeds[0]}..{seeds[-1]}); mean ± std, "

@@ -13,6 +13,9 @@ import ttb_env  # noqa: F401  (registers the ids)
 
 #: Held-out evaluation seeds: never used for training or tuning (training envs use seeds < 1000).
 HELD_OUT_SEEDS = tuple(range(1000, 1020))
+#: reset seeds of the evaluations during training (model selection): disjoint from the held-out
+#: test seeds above, which only the final comparison uses
+VALIDATION_SEEDS = tuple(range(900, 910))
 
 METRICS = ("return", "a_w", "sperling_wz", "body_acc_peak", "body_acc_rms")
 

@@ -159,8 +159,12 @@ def read_checkpoint_state(folder):
 COMFORT_KEYS = ("a_w", "body_acc_rms", "body_acc_peak", "sperling_wz", "bridge_acc_peak", "min_contact_force")
 
 
-def make_callbacks(ckpt_dir, ckpt_freq, vecnorm, eval_fn=None, eval_freq=0, log_path=None):
-    """Checkpoint, comfort-logging and held-out evaluation callbacks."""
+def make_callbacks(ckpt_dir, ckpt_freq, vecnorm, eval_fn=None, eval_freq=0, log_path=None, best_dir=None):
+    """Checkpoint, comfort-logging and validation callbacks.
+
+    With ``best_dir``, the model (and VecNormalize statistics) with the highest validation
+    ``mean_return`` so far is kept there (atomically; ``best.json`` names its step and scores,
+    and is read back on resume so that a resumed run only replaces a better model)."""
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
     class ComfortLogger(BaseCallback):
@@ -193,11 +197,24 @@ def make_callbacks(ckpt_dir, ckpt_freq, vecnorm, eval_fn=None, eval_freq=0, log_
         """Model, replay buffer, VecNormalize statistics (atomic)."""
         save_checkpoint(cb.model, ckpt_dir, vecnorm)
 
+    best = {"mean_return": -np.inf}
+    if best_dir is not None and (Path(best_dir) / "best.json").exists():
+        best = json.loads((Path(best_dir) / "best.json").read_text())
+
     def held_out_eval(cb, steps):
-        """Evaluate on held-out seeds; log ``eval/*`` and append to ``eval_log.csv``."""
+        """Evaluate on the validation seeds; log ``eval/*``, append to ``eval_log.csv``, keep the best."""
         stats = eval_fn(cb.model)
         for k, v in stats.items():
             cb.logger.record(f"eval/{k}", v)
+        if best_dir is not None and stats["mean_return"] > best["mean_return"]:
+            folder = Path(best_dir)
+            folder.mkdir(parents=True, exist_ok=True)
+            _atomic_save(cb.model.save, folder / "model.zip", ".zip")
+            if vecnorm is not None:
+                _atomic_save(vecnorm.save, folder / "vecnormalize.pkl", ".pkl")
+            best.clear()
+            best.update({"timesteps": int(steps), **{k: float(v) for k, v in stats.items()}})
+            atomic_write_text(folder / "best.json", json.dumps(best, indent=1))
         if log_path is not None:
             new = not Path(log_path).exists()
             with open(log_path, "a") as fh:

@@ -88,3 +88,22 @@ def test_hyperparameter_overrides_and_linear_schedules():
             linear_schedule(bad)
     with pytest.raises(SystemExit):
         parse_hyperparams(["no_colon"])
+
+
+def test_best_model_on_validation_seeds_is_kept(tmp_path):
+    """Periodic evaluations use the validation seeds (not the held-out test seeds); the best one is kept
+    and compared in the final table."""
+    from agents.evaluation import HELD_OUT_SEEDS, VALIDATION_SEEDS
+
+    assert not set(VALIDATION_SEEDS) & set(HELD_OUT_SEEDS)
+    out = tmp_path / "best"
+    args = ["--algo", "ppo", "--preset", "smoke", "--timesteps", "384", "--n-envs", "1", "--out", str(out),
+            "--eval-freq", "128", "--eval-episodes", "1", "--checkpoint-freq", "128", "--no-progress",
+            "--env-kwargs", *SMALL]
+    assert train.main(args) == 0
+    log = np.genfromtxt(out / "eval_log.csv", delimiter=",", names=True)
+    best = json.loads((out / "best" / "best.json").read_text())
+    assert len(log) >= 2 and best["mean_return"] == pytest.approx(log["mean_return"].max(), rel=1e-5)
+    assert best["timesteps"] == int(log["timesteps"][np.argmax(log["mean_return"])])
+    res = json.loads((out / "evaluation.json").read_text())
+    assert f"ppo (best on validation, {best['timesteps']} steps)" in res

@@ -2,15 +2,17 @@
 """Train an SB3 agent on a ttb_env environment and compare it with passive and skyhook suspensions.
 
     python train.py                                  # default: PPO on ttb_env/TrainTrackBridge-v0, ~10 min
-    python train.py --preset long --algo sac         # full strength
+    python train.py --preset long                    # full strength (1M steps, ~45 min)
     python train.py --out runs/x --resume            # continue an interrupted run from its last checkpoint
     python train.py evaluate runs/x/model.zip --episodes 20   # evaluate a saved model (see evaluate.py)
 
 Outputs in ``--out``: ``run.json`` (settings), ``checkpoint/`` (model, replay buffer,
 VecNormalize statistics; written atomically every ``--checkpoint-freq`` steps), ``tb/``
-(TensorBoard, incl. ``comfort/*`` from the env's ``info`` and ``eval/*`` on held-out seeds),
-``eval_log.csv``, ``model.zip`` + ``vecnormalize.pkl`` (final), ``evaluation.{md,json,csv}``
-(trained agent against passive and skyhook on held-out episodes) and ``learning_curve.png``.
+(TensorBoard, incl. ``comfort/*`` from the env's ``info`` and ``eval/*`` on the validation seeds
+900-909), ``eval_log.csv``, ``best/`` (the model with the best validation return so far),
+``model.zip`` + ``vecnormalize.pkl`` (final), ``evaluation.{md,json,csv}`` (final and best model
+against passive, softest and skyhook on the held-out test episodes, seeds 1000+) and
+``learning_curve.png``.
 """
 
 from __future__ import annotations
@@ -167,6 +169,8 @@ def train(a) -> Path:
 
     callbacks = make_callbacks(ckpt, a.checkpoint_freq, vecnorm, eval_fn, a.eval_freq, out / "eval_log.csv",
                                best_dir=out / "best")
+    if a.eval_freq > 0 and not (out / "validation_baselines.json").exists():
+        validation_baselines(a, env_kwargs, out)
     remaining = max(0, n_timesteps - done)
     t0 = time.time()
     if remaining > 0:
@@ -184,6 +188,25 @@ def train(a) -> Path:
     print(f"trained {a.algo} on {a.env}: {model.num_timesteps} steps in {train_time:.0f} s", file=sys.stderr)
     final_comparison(model, vecnorm, a, env_kwargs, out, train_time)
     return out
+
+
+def validation_baselines(a, env_kwargs, out: Path) -> None:
+    """Passive, softest and skyhook on the validation seeds: the reference lines of the learning curve."""
+    import gymnasium as gym
+
+    from agents import baselines
+    from agents.evaluation import VALIDATION_SEEDS, evaluate, summarize
+    from agents.sb3 import atomic_write_text
+
+    env = gym.make(a.env, **env_kwargs)
+    refs = {"passive": baselines.Passive.from_env(env),
+            "softest": baselines.ConstantDamping.from_env(env, u_c=-1.0, u_k=-1.0),
+            "skyhook": baselines.Skyhook.from_env(env)}
+    table = {}
+    for name, pol in refs.items():
+        s = summarize(evaluate(pol, a.env, VALIDATION_SEEDS, env_kwargs))
+        table[name] = {"mean_return": s["return"][0], "a_w": s["a_w"][0]}
+    atomic_write_text(out / "validation_baselines.json", json.dumps(table, indent=1))
 
 
 def _frozen(vecnorm):
@@ -245,8 +268,16 @@ def plot_learning_curve(out: Path) -> None:
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.2), constrained_layout=True)
     ax[0].plot(data["timesteps"], data["mean_return"], "o-")
     ax[0].set_xlabel("environment steps")
-    ax[0].set_ylabel("mean return (5 held-out seeds)")
-    ax[1].plot(data["timesteps"], data["a_w"], "o-", color="tab:red")
+    ax[0].set_ylabel("mean return (validation seeds)")
+    ax[1].plot(data["timesteps"], data["a_w"], "o-", color="tab:red", label=Path(out).name)
+    refs = out / "validation_baselines.json"
+    if refs.exists():
+        styles = {"passive": ("0.4", "--"), "softest": ("tab:green", ":"), "skyhook": ("tab:purple", "-.")}
+        for name, r in json.loads(refs.read_text()).items():
+            c, ls = styles.get(name, ("k", "--"))
+            ax[0].axhline(r["mean_return"], color=c, ls=ls, lw=1, label=name)
+            ax[1].axhline(r["a_w"], color=c, ls=ls, lw=1, label=name)
+        ax[1].legend(fontsize=8)
     ax[1].set_xlabel("environment steps")
     ax[1].set_ylabel("a_w [m/s²] (worst car)")
     for a in ax:

@@ -107,3 +107,6 @@ def test_best_model_on_validation_seeds_is_kept(tmp_path):
     assert best["timesteps"] == int(log["timesteps"][np.argmax(log["mean_return"])])
     res = json.loads((out / "evaluation.json").read_text())
     assert f"ppo (best on validation, {best['timesteps']} steps)" in res
+    refs = json.loads((out / "validation_baselines.json").read_text())   # reference lines of the curve
+    assert set(refs) == {"passive", "softest", "skyhook"} and refs["softest"]["a_w"] < refs["passive"]["a_w"]
+    assert (out / "learning_curve.png").stat().st_size > 0

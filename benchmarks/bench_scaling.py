@@ -73,9 +73,15 @@ def main(argv=None):
     ap.add_argument("--backend", default="auto", choices=["auto", "numpy", "numba"])
     ap.add_argument("--plot", default=None, help="write the figure here (e.g. docs/img/perf_scaling.png)")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--replot", metavar="JSON", help="only plot the results of an earlier --json run")
     args = ap.parse_args(argv)
-    res = {}
-    for key, values in SWEEPS.items():
+    if args.replot:
+        with open(args.replot) as f:
+            res = json.load(f)
+        sweeps = {}
+    else:
+        res, sweeps = {}, SWEEPS
+    for key, values in sweeps.items():
         rows = []
         for v in values:
             r = measure({key: v, **FIXED[key]}, args.duration, args.batch, args.backend)
@@ -105,6 +111,7 @@ def main(argv=None):
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
+        from matplotlib.ticker import NullFormatter
 
         fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), constrained_layout=True)
         labels = {"mb": "bridge modes mb", "mr": "rail modes mr", "n_vehicles": "vehicles Nv (4 axles each)"}
@@ -119,13 +126,17 @@ def main(argv=None):
                 if all(k_ in r for r in rows):
                     ax.loglog(x, [1e6 / r[k_] for r in rows], m_ + "--", lw=0.8, ms=4, label=k_.split("_")[1])
             ax.loglog(x, tb[1] * x / x[1], "k:", lw=1, label="linear")
+            ax.set_xticks(x)
+            ax.set_xticklabels([f"{v:g}" for v in x])
+            ax.xaxis.set_minor_formatter(NullFormatter())
             ax.set_xlabel(labels[key])
             ax.set_ylabel("us per solver step")
             ax.set_title(f"{key}: exponent {res[key + '_exponent']['single']:.2f} / "
                          f"{res[key + '_exponent']['batched']:.2f}", fontsize=9)
             ax.grid(True, which="both", alpha=0.3)
         axes[0].legend(fontsize=8)
-        fig.suptitle("Solver cost per step (default env otherwise, mb sweep at dt = 0.5 ms; shared 2-core machine)",
+        fig.suptitle(f"Solver cost per step (default env otherwise, mb sweep at dt = 0.5 ms; 2-core machine; "
+                     f"batched per env at N = {args.batch})",
                      fontsize=10)
         tmp = args.plot + ".partial.png"
         fig.savefig(tmp, dpi=110)

@@ -269,7 +269,9 @@ def plot_learning_curve(out: Path) -> None:
     ax[0].plot(data["timesteps"], data["mean_return"], "o-")
     ax[0].set_xlabel("environment steps")
     ax[0].set_ylabel("mean return (validation seeds)")
-    ax[1].plot(data["timesteps"], data["a_w"], "o-", color="tab:red", label=Path(out).name)
+    run = out / "run.json"
+    algo = json.loads(run.read_text())["algo"].upper() if run.exists() else "agent"
+    ax[1].plot(data["timesteps"], data["a_w"], "o-", color="tab:red", label=f"{algo} (validation seeds)")
     refs = out / "validation_baselines.json"
     if refs.exists():
         styles = {"passive": ("0.4", "--"), "softest": ("tab:green", ":"), "skyhook": ("tab:purple", "-.")}

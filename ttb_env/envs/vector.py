@@ -102,7 +102,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         self._fz = np.zeros((self._fM.shape[0], N * 2 * self.Nv))
         self._k0, self._c0 = vm.k0, vm.c0
         self._xb = np.array([0.25, 0.5, 0.75]) * proto.base_scenario.bridge.lb
-        self._rows_b = s.tb.shape_bridge(self._xb)[:, : s.mb]  # (3, mb): deck rows act on q_b only
+        self._rows_b = np.ascontiguousarray(s.tb.shape_bridge(self._xb)[:, : s.mb])  # (3, mb): deck rows on q_b
         d_last = s.d[-1]
         self._d_last = d_last
         self._x0 = proto.base_scenario.x0
@@ -452,6 +452,11 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
 
         if self._kargs is None:
             self._kargs = self._kernel_args()
+        # C-contiguous always: numba would otherwise run a non-contiguous ("A" layout) specialisation
+        # compiled earlier in the process, whose summation order differs at round-off level, and the
+        # results would depend on the call history (not reproducible across processes)
+        a = np.ascontiguousarray(a, dtype=np.float64)
+        active = np.ascontiguousarray(active, dtype=np.bool_)
         if self._n_chunks > 1:
             interval_parallel(self._n_chunks, active, a, *self._kargs)
         else:

@@ -21,10 +21,13 @@ import numpy as np
 # steps at once, so that env's data stay in cache), compiled by numba when it imports.
 # Without numba the functions below stay plain Python and are never called.
 
-#: LLVM fast-math flags of the compiled kernels: reassociation and fused multiply-add let the
-#: dot products over modes vectorise (AVX2/AVX-512); no "nnan"/"ninf", so non-finite states are
-#: still detected.  Changes results at round-off level only (tested against numpy to 1e-11).
-FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
+#: LLVM fast-math flags of the compiled kernels: fused multiply-add contraction only (~2x faster
+#: than strict IEEE here).  Not "reassoc": reassociated (vectorised) reductions were ~10 % faster
+#: still, but freshly compiled and cache-loaded code then summed in different orders, so results
+#: differed at 1e-11 between processes depending on whether numba's cache was warm.  Not
+#: "nnan"/"ninf": non-finite states must stay detectable.  Round-off level only against numpy
+#: (tested to 1e-11).
+FASTMATH = {"contract"}
 
 try:  # pragma: no cover - exercised when numba is installed
     import numba as _numba

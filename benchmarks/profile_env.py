@@ -109,6 +109,8 @@ def main(argv=None):
     t_interval_call = per_call(interval_call, a.duration / 2)  # runs past the episode end: same cost
     t_call = per_call(lambda: core._interval(a64[0], off), a.duration / 2)
     reps, t_solver = 20, float("inf")  # 20 env steps of solver steps per call: the call overhead spread thin
+    env.reset(seed=2)
+    s.step(u.n_sub)                        # warm-up: loads (or compiles) the solver-only kernel
     t_end = time.perf_counter() + a.duration / 2
     while time.perf_counter() < t_end:
         env.reset(seed=2)                  # (outside the timed part)

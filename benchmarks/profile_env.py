@@ -43,6 +43,20 @@ def per_call(fn, duration, blocks=5):
     return best
 
 
+def stepper(env, acts):
+    """A function doing one ``env.step`` with the next of ``acts`` (resetting at episode ends)."""
+    env.reset(seed=0)
+    k = [0]
+
+    def step():
+        k[0] += 1
+        _, _, term, trunc, _ = env.step(acts[k[0] % len(acts)])
+        if term or trunc:
+            env.reset()
+
+    return step
+
+
 def flops_per_solver_step(s):
     """Multiply-adds of one compiled Newmark step (Woodbury path) from the model sizes."""
     Na, nB, n, ni, na, Nv = s.Na, s.nB, s.n, s.n_i, s.n_a, s.Nv
@@ -75,17 +89,9 @@ def main(argv=None):
         raise SystemExit("profile_env.py: the compiled backend needs numba (pip install numba)")
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1, 1, (256,) + env.action_space.shape)
-    env.reset(seed=0)
     k = [0]
-
-    def env_step():
-        k[0] += 1
-        _, _, term, trunc, _ = env.step(acts[k[0] % 256])
-        if term or trunc:
-            env.reset()
-
     # full step incl. resets; episode length
-    t_step = per_call(env_step, a.duration)
+    t_step = per_call(stepper(env, acts), a.duration)
     lengths = []
     env.reset(seed=1)
     for _ in range(5):
@@ -117,17 +123,7 @@ def main(argv=None):
         t0 = time.perf_counter()
         s.step(u.n_sub * reps)
         t_solver = min(t_solver, (time.perf_counter() - t0) / reps)
-    base = gym.make(a.id, backend="exact")
-    base.reset(seed=0)
-    kb = [0]
-
-    def base_step():
-        kb[0] += 1
-        _, _, term, trunc, _ = base.step(acts[kb[0] % 256])
-        if term or trunc:
-            base.reset()
-
-    t_base = per_call(base_step, a.duration)
+    t_base = per_call(stepper(gym.make(a.id, backend="exact"), acts), a.duration)
     t_int = t_interval_call - t_call
     t_reset_per_step = t_reset / ep_len
     t_python = t_step - t_interval_call - t_reset_per_step

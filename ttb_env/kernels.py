@@ -423,27 +423,17 @@ def _nb_env(e, n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ra
 
 
 @_jit()
-def _nb_steps(n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
-              D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
-              Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
-              irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x):
-    for e in range(q.shape[0]):
-        _nb_env(e, n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
-                D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
-                Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
-                irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x)
+def _nb_steps(*args):
+    """:func:`_nb_env` for every env in turn; ``args`` as ``_nb_env``'s after ``e``."""
+    for e in range(args[1].shape[0]):
+        _nb_env(e, *args)
 
 
 @_jit(parallel=True)
-def _nb_steps_par(n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
-                  D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
-                  Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
-                  irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x):
-    for e in _prange(q.shape[0]):
-        _nb_env(e, n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
-                D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
-                Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
-                irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x)
+def _nb_steps_par(*args):
+    """:func:`_nb_steps` with the envs spread over numba's threads (each env writes only its rows)."""
+    for e in _prange(args[1].shape[0]):
+        _nb_env(e, *args)
 
 
 # --------------------------------------------------------------------------- environment interval

@@ -213,8 +213,12 @@ needs_numba = pytest.mark.skipif(not numba_available(), reason="the compiled bac
 
 
 @needs_numba
-@pytest.mark.parametrize("env_id,kwargs", [(DEFAULT, {"speed_range": (70.0, 90.0)}),
-                                           ("ttb_env/PaperCar-v0", {"speed_range": (150.0, 180.0)})])
+@pytest.mark.parametrize("env_id,kwargs", [
+    (DEFAULT, {"speed_range": (70.0, 90.0)}),
+    ("ttb_env/PaperCar-v0", {"speed_range": (150.0, 180.0)}),
+    (DEFAULT, {"stroke_limit": 0.0004, "safety_stroke_factor": 1.5, "reward_weighting": "none"}),  # over-stroke ends
+    (DEFAULT, {"irregularity": "fra-1", "irregularity_scale": 30.0, "full_state": True,             # wheels lift off
+               "velocity_estimates": False, "controlled": "all"})])
 def test_compiled_env_equals_exact_env(env_id, kwargs):
     """backend="compiled" (tabulated shapes, one compiled call per step) = backend="exact" over whole
     episodes: same terminations and info keys, values within 1e-6 of each quantity's magnitude."""
@@ -252,6 +256,8 @@ def test_compiled_env_equals_exact_env(env_id, kwargs):
         t1, a1 = fast.unwrapped.recorded_body_acceleration()
         t2, a2 = ref.unwrapped.recorded_body_acceleration()
         assert np.allclose(t1, t2, rtol=0, atol=1e-12) and _close(a2, a1)
+        for key in ("safety_violation", "lift_off", "over_stroke"):
+            assert infos[-1][0][key] == infos[-1][1][key]
     assert n_ep == 2
 
 

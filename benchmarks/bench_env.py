@@ -64,6 +64,17 @@ def bench_single(env_id, duration, backend="exact"):
     return _timed(step, duration), mem
 
 
+def _random_vec_step(venv, n, shape):
+    """One step of ``venv`` (``n`` envs) with uniformly random actions of ``shape``; returns ``n``."""
+    rng = np.random.default_rng(0)
+
+    def step():
+        venv.step(rng.uniform(-1, 1, shape).astype(np.float32))
+        return n
+
+    return step
+
+
 def bench_sb3(env_id, n, kind, duration):
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
@@ -78,15 +89,8 @@ def bench_sb3(env_id, n, kind, duration):
     venv = DummyVecEnv(fns) if kind == "dummy" else SubprocVecEnv(fns)
     venv.seed(0)
     venv.reset()
-    rng = np.random.default_rng(0)
-    shape = (n,) + venv.action_space.shape
-
-    def step():
-        venv.step(rng.uniform(-1, 1, shape).astype(np.float32))
-        return n
-
     try:
-        return _timed(step, duration)
+        return _timed(_random_vec_step(venv, n, (n,) + venv.action_space.shape), duration)
     finally:
         venv.close()
 
@@ -106,14 +110,7 @@ def bench_batched(env_id, n, duration, backend="auto", fused=True, parallel=Fals
     t_reset = time.perf_counter() - t0
     mem = tracemalloc.get_traced_memory()[0] / 2**20 / n  # includes the shared tables, spread over n
     tracemalloc.stop()
-    rng = np.random.default_rng(0)
-    shape = (n,) + venv.single_action_space.shape
-
-    def step():
-        venv.step(rng.uniform(-1, 1, shape).astype(np.float32))
-        return n
-
-    rate = _timed(step, duration)
+    rate = _timed(_random_vec_step(venv, n, (n,) + venv.single_action_space.shape), duration)
     kind = venv.solver.backend + (", fused" if fused and venv.solver.backend == "numba" else "") \
         + (f", {venv._n_chunks} chunks" if parallel and getattr(venv, "_n_chunks", 1) > 1 else "")
     out = dict(rate=rate, mem_mb_per_env=mem, build_reset_s=t_reset, backend=kind)

@@ -127,13 +127,17 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv=None) -> int:
-    p = build_parser()
-    a = p.parse_args(argv)
+def run(parser: argparse.ArgumentParser, argv=None) -> int:
+    """Parse ``argv`` and run the chosen subcommand; a ``ValueError`` (bad input) exits with status 2."""
+    a = parser.parse_args(argv)
     try:
         return a.func(a)
     except ValueError as e:
-        p.exit(2, f"ttb: error: {e}\n")
+        parser.exit(2, f"ttb: error: {e}\n")
+
+
+def main(argv=None) -> int:
+    return run(build_parser(), argv)
 
 
 if __name__ == "__main__":

@@ -948,12 +948,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    p = build_parser()
-    a = p.parse_args(argv)
-    try:
-        return a.func(a)
-    except ValueError as e:
-        p.exit(2, f"ttb: error: {e}\n")
+    from .cli import run
+
+    return run(build_parser(), argv)
 
 
 if __name__ == "__main__":  # run the imported module's main, so that worker processes can unpickle the cases

@@ -291,7 +291,6 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         self.distance = self.x_end_last + d_last - self.scenario.x0
         self.n_steps_episode = int(math.ceil(self.distance / v / (s.dt * self.n_sub) - 1e-9))
         self._u = np.zeros(self.action_space.shape, np.float32)
-        self._k_now, self._c_now = s.k.copy(), s.c.copy()
         self._filter.reset()
         self._v_est = np.zeros(2 * self.Nv)  # leaky-integrated [a_z; L theta''] of every car [m/s]
         self._n_clipped = 0
@@ -452,9 +451,9 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
     def _apply(self, a):
         m = self.Nv * self.n_ctrl
         k, c = self.command_to_setting(a[:m].reshape(self.Nv, -1), a[m:].reshape(self.Nv, -1))
-        if not (np.array_equal(k, self._k_now) and np.array_equal(c, self._c_now)):
-            self.solver.set_suspension(k=k, c=c)
-            self._k_now, self._c_now = k, c
+        s = self.solver
+        if not (np.array_equal(k, s.k) and np.array_equal(c, s.c)):
+            s.set_suspension(k=k, c=c)
 
     def _body_signals(self):
         s = self.solver

@@ -114,8 +114,6 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         n_act, n_obs = proto.action_space.shape[0], proto.observation_space.shape[0]
         self._u = np.zeros((N, n_act), np.float32)
         self._obs = np.zeros((N, n_obs), np.float32)
-        self._k_now = np.tile(vm.k0, (N, self.Nv, 1))
-        self._c_now = np.tile(vm.c0, (N, self.Nv, 1))
         z = lambda *shape, dtype=float: np.zeros((N,) + shape, dtype)  # noqa: E731
         self._speed, self._n_steps_episode, self._elapsed, self._n_clipped = z(), z(dtype=np.int64), \
             z(dtype=np.int64), z(dtype=np.int64)
@@ -234,8 +232,6 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
             self._rec_az, self._rec_deck = grow(self._rec_az), grow(self._rec_deck)
             self._n_rec = need
         self._u[idx] = 0.0
-        self._k_now[idx] = self._k0
-        self._c_now[idx] = self._c0
         cols = (idx[:, None] * 2 * self.Nv + np.arange(2 * self.Nv)).ravel()
         self._fz[:, cols] = 0.0
         for arr in (self._n_clipped, self._elapsed, self._rec_i, self._sum_az2, self._sum_aw2, self._peak_az, self._v_est,
@@ -243,7 +239,6 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
             arr[idx] = 0
         self._min_contact[idx] = math.inf
         self._kargs = None  # the reset may rebind arrays: gather the kernel's arguments again
-        self._k_now[idx], self._c_now[idx] = s.k[idx], s.c[idx]
         mask = np.zeros(self.num_envs, bool)
         mask[idx] = True
         cf = np.full((self.num_envs, s.Na), np.inf)
@@ -501,7 +496,6 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         """Step the ``active`` sub-envs (the others are advanced too but their results are discarded);
         ``a``: validated float64 actions (N, n_act)."""
         self._kargs = None
-        self._k_now, self._c_now = self.solver.k.copy(), self.solver.c.copy()
         N, cfg, s = self.num_envs, self.config, self.solver
         a = np.where(active[:, None], a, 0.0)
         clipped = np.count_nonzero(np.abs(a) > 1.0, axis=1)
@@ -515,11 +509,10 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         c = np.broadcast_to(self._c0, (N, self.Nv, len(self._c0))).copy()
         k[:, :, self.ctrl_idx] = self._k0[self.ctrl_idx] * _scale(uk, *self.proto.k_range)
         c[:, :, self.ctrl_idx] = self._c0[self.ctrl_idx] * _scale(uc, *self.proto.c_range)
-        changed = active & ((k != self._k_now).any(axis=(1, 2)) | (c != self._c_now).any(axis=(1, 2)))
+        changed = active & ((k != s.k).any(axis=(1, 2)) | (c != s.c).any(axis=(1, 2)))
         if changed.any():
             ch = np.flatnonzero(changed)
             s.set_suspension(k[ch], c[ch], idx=ch)
-            self._k_now[ch], self._c_now[ch] = k[ch], c[ch]
         # solver steps with the per-step histories the metrics need
         ns = self.n_sub
         qdd_h = np.empty((ns, N, s.n))

@@ -412,12 +412,17 @@ class CMSSolver:
             self.q = self.static_state(self.t_start)
         else:
             self.q = np.zeros(n)
-            # vehicles in static equilibrium on rigid support (axles at the irregularity under them)
-            _, _, _, r, _, _ = self.axle_rows(self.t_start)
+            # vehicles in static equilibrium on rigid support (axles at the irregularity under them;
+            # r is the third last of the axle rows, for this solver and the FE solver alike)
+            r = self.axle_rows(self.t_start)[-3]
             self.q[nB:] = np.linalg.solve(self.K_ii, self.f_i0 - self.K_ia @ r)
         self.qd = np.zeros(n)
+        self.qdd = self._initial_acceleration()
+
+    def _initial_acceleration(self):
+        """``q''`` from Eq. (30) at the start, given ``q`` and ``q'``."""
         M, C, K, f = self.system(self._rows(0)[:6])
-        self.qdd = initial_acceleration(M, C, K, f, self.q, self.qd)
+        return initial_acceleration(M, C, K, f, self.q, self.qd)
 
     def _rows(self, k: int):
         """Axle rows at step index ``k`` (``t = t_start + k dt``), from a vectorised cache."""

@@ -705,21 +705,12 @@ class FESolver:
 
     # ---------------------------------------------------------------- stepping
 
-    def reset(self):
-        """Back to the initial state at ``t_start`` (suspension settings are kept)."""
-        self.step_index = 0
-        self.t = self.t_start
-        self._cache_start = None
-        n, nB = self.n, self.nB
-        if self.scenario.solver.initial == "static":
-            self.q = self.static_state(self.t_start)
-        else:
-            self.q = np.zeros(n)
-            r = self.axle_rows(self.t_start)[4]
-            self.q[nB:] = np.linalg.solve(self.K_ii, self.f_i0 - self.K_ia @ r)
-        self.qd = np.zeros(n)
+    reset = CMSSolver.reset
+
+    def _initial_acceleration(self):
+        """``q''`` from the equations of motion at the start (sparse mass matrix)."""
         M, C, K, f = self.system(self._rows(0))
-        self.qdd = splu(M).solve(f - C @ self.qd - K @ self.q)  # initial acceleration from equilibrium
+        return splu(M).solve(f - C @ self.qd - K @ self.q)
 
     _rows = CMSSolver._rows
     step = CMSSolver.step

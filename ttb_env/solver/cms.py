@@ -217,13 +217,19 @@ class CMSSolver:
         v = self.speed
         S0, S1, S2 = self.tb.shape_rail_derivatives(x, (0, 1, 2))
         G, Gd, Gdd = chi * S0, chi * v * S1, chi * v * v * S2
+        return (G, Gd, Gdd) + self._axle_irregularity(x, t)
+
+    def _axle_irregularity(self, x, t):
+        """Irregularity [m] under axles at ``x`` [m] at times ``t`` and its time derivatives
+        ``v r'``, ``v² r''`` (faded in over ``irregularity_ramp``); zeros on a flat track."""
+        v = self.speed
         if self._has_irr:
             r, rd, rdd = self.profile(x, 0), v * self.profile(x, 1), v * v * self.profile(x, 2)
             if self.ramp > 0:
                 r, rd, rdd = self._apply_ramp(np.asarray(t, float)[..., None], r, rd, rdd)
         else:
             r = rd = rdd = np.zeros(x.shape)
-        return G, Gd, Gdd, r, rd, rdd
+        return r, rd, rdd
 
     def dense_axle_rows(self, t):
         """``(G, Gd, Gdd, r, rd, rdd)`` as dense arrays (what :func:`contact_forces` takes)."""

@@ -513,6 +513,7 @@ class FESolver:
     set_suspension = CMSSolver.set_suspension
     _build_train_blocks = CMSSolver._build_train_blocks
     _apply_ramp = CMSSolver._apply_ramp
+    _axle_irregularity = CMSSolver._axle_irregularity
     advance = CMSSolver.advance
     vehicle_state = CMSSolver.vehicle_state
     suspension_state = CMSSolver.suspension_state
@@ -570,13 +571,7 @@ class FESolver:
         idx, N = self.fe.sparse_rows(x, "rail", 0)
         _, N1 = self.fe.sparse_rows(x, "rail", 1)
         _, N2 = self.fe.sparse_rows(x, "rail", 2)
-        if self._has_irr:
-            r, rd, rdd = self.profile(x, 0), v * self.profile(x, 1), v * v * self.profile(x, 2)
-            if self.ramp > 0:
-                r, rd, rdd = self._apply_ramp(np.asarray(t, float)[..., None], r, rd, rdd)
-        else:
-            r = rd = rdd = np.zeros(x.shape)
-        return idx, chi * N, chi * v * N1, chi * v * v * N2, r, rd, rdd
+        return (idx, chi * N, chi * v * N1, chi * v * v * N2) + self._axle_irregularity(x, t)
 
     def dense_rows(self, rows):
         """Convert :meth:`axle_rows` output to the dense ``(G, Gd, Gdd, r, rd, rdd)`` of ``CMSSolver``."""

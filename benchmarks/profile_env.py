@@ -70,7 +70,7 @@ def flops_per_solver_step(s):
     else:
         track = free + Na * nB + Na * Na * nB + Na * nB + Na ** 3 / 3 + Na * nB
     back = 2 * Na * nB + Nv * (2 * ni * na + ni * ni) + 3 * n
-    contact = Na * nB * 6 + Nv * na * (2 * ni + 2 * na)
+    contact = Na * nB + Nv * na * (2 * ni + 2 * na)
     return dict(rows=rows, predictors=pred, vehicles=veh, track=track, back=back, contact=contact)
 
 

@@ -168,6 +168,28 @@ def test_precompute_matches_exact_sum():
     assert prof.precomputed_range is None
 
 
+@pytest.mark.parametrize("n", [3, 4, 25, 26, 27, 500])
+def test_fast_uniform_spline_equals_scipy_cubic_spline(n):
+    """The clamped spline of precompute() on uniform grids (Thomas sweeps as recursive filters) is
+    scipy's CubicSpline with the same end slopes, to round-off."""
+    from scipy.interpolate import CubicSpline
+
+    from ttb_env.physics.irregularity import clamped_spline_uniform
+
+    rng = np.random.default_rng(n)
+    x = -3.0 + 0.05 * np.arange(n)
+    y = rng.normal(size=n)
+    s0, s1 = rng.normal(size=2)
+    fast = clamped_spline_uniform(x[0], 0.05, y, s0, s1)
+    ref = CubicSpline(x, y, bc_type=((1, s0), (1, s1)))
+    assert np.abs(fast.c - ref.c).max() <= 1e-12 * np.abs(ref.c).max()
+    xs = np.linspace(x[0], x[-1], 7 * n)
+    for nu in (0, 1, 2):
+        assert np.abs(fast(xs, nu) - ref(xs, nu)).max() <= 1e-12 * np.abs(ref(xs, nu)).max()
+    with pytest.raises(ValueError, match="n = 2"):
+        clamped_spline_uniform(0.0, 1.0, [1.0, 2.0], 0.0, 0.0)
+
+
 def test_zero_profile():
     assert zero_profile(3.0) == 0.0
     assert isinstance(zero_profile, ZeroProfile)

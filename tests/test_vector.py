@@ -1,5 +1,6 @@
 """Batched solver and vector environment: equal to single solvers / single envs (stated tolerances)."""
 
+import dataclasses
 import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -128,6 +129,37 @@ def test_track_solves_agree(n_vehicles):
             assert np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
     with pytest.raises(ValueError, match="track_solve"):
         BatchedCMSSolver(env.base_scenario, 1, env.track_model, track_solve="lu")
+
+
+@pytest.mark.parametrize("initial,ramp", [("static", None), ("static", 0.0), ("rigid", None)])
+def test_reset_by_linear_maps_equals_dense_solves(proto, initial, ramp):
+    """The initial state from the cached linear maps (base suspension, canonical start) equals the
+    dense assembly and solves of Eq. (30) (state, acceleration, contact forces), at several speeds with
+    and without irregularity; other suspensions and start positions take the dense path."""
+    env, p0, p1 = proto
+    sc = env.base_scenario.replace(solver=dataclasses.replace(env.base_scenario.solver, initial=initial))
+    ramp = env._irr_ramp if ramp is None else ramp
+    speeds, profiles = [23.0, 55.0, 80.0], [p0, None, p1]
+    fast = BatchedCMSSolver(sc, 3, env.track_model, ramp)
+    slow = BatchedCMSSolver(sc, 3, env.track_model, ramp)
+    slow._start_maps = lambda idx: None  # always the dense path
+    for B in (fast, slow):
+        B.reset(speed=speeds, irregularity=profiles)
+    assert fast._maps_cache
+    assert np.abs(fast.qdd).max() > 0.1  # the maps carry speed and irregularity terms
+    for a, b in ((fast.q, slow.q), (fast.qdd, slow.qdd), (fast.contact_forces(), slow.contact_forces())):
+        assert np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
+    assert np.array_equal(fast.qd, slow.qd)
+    k = fast.k.copy()
+    k[1] *= 1.5
+    assert fast._start_maps(np.arange(3)) is not None
+    for B in (fast, slow):  # env 1 off the base suspension: dense path; env 0 starts elsewhere: a second map
+        B.set_suspension(k=k)
+        B.reset(x0=[5.0, sc.x0, sc.x0])
+    assert fast._start_maps(np.arange(3)) is None and fast._start_maps(np.array([0])) is not None
+    assert len(fast._maps_cache) == 2
+    for a, b in ((fast.q, slow.q), (fast.qdd, slow.qdd), (fast.contact_forces(), slow.contact_forces())):
+        assert np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
 
 
 def test_batched_rejects_bad_input(proto):

@@ -373,21 +373,22 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
         for j in range(n):
             aout[s, e, j] = qdd[e, j]
     if want_c or want_x:  # axle state and contact forces (Eq. 21) with the new state and rows
+        # G q'_new = a1 G q_new - G w and G q''_new = a0 G q_new - G u (Newmark: q'_new = a1 q_new - w,
+        # q''_new = a0 q_new - u), with G q_new, G' q_new from the back-substitution and G w, G u, G' w
+        # from the predictors: one new product (G'' q_new) per axle instead of six
         for jv in range(Nv):
             oa = jv * na
             oi = nB + jv * ni
             for ka in range(na):
                 ax = oa + ka
-                sg = 0.0
-                sgd = 0.0
-                sgdd = 0.0
+                sgddq = 0.0
                 for j in range(nB):
-                    sg += G[ax, j] * q[e, j]
-                    sgd += Gd[ax, j] * q[e, j] + G[ax, j] * qd[e, j]
-                    sgdd += Gdd[ax, j] * q[e, j] + 2.0 * Gd[ax, j] * qd[e, j] + G[ax, j] * qdd[e, j]
-                GxB[ax] = sg + r[ax]
-                GdxB[ax] = sgd + rd[ax]
-                rhs[ax] = sgdd + rdd[ax]
+                    sgddq += Gdd[ax, j] * q1[j]
+                gx = GxB[ax]
+                gdx = GdxB[ax]
+                GxB[ax] = gx + r[ax]
+                GdxB[ax] = gdx + a1 * gx - Gw[ax] + rd[ax]
+                rhs[ax] = sgddq + 2.0 * (a1 * gdx - GdwB[ax]) + a0 * gx - GuB[ax] + rdd[ax]
                 if want_x:
                     xout[s, e, 0, ax] = GxB[ax]
                     xout[s, e, 1, ax] = GdxB[ax]
@@ -534,18 +535,81 @@ def _scale(u, lo, hi):
 
 
 @_jit()
-def interval(*args):
-    """One control interval of every active env, serially (see :func:`_interval_range`)."""
-    _interval_range(0, args[0].shape[0], *args)
+def _f1(F, L, k):
+    """Entry ``k`` of the packed arena ``F`` (layout ``L``: offset, shape) as a 1-D view."""
+    o = L[k, 0]
+    return F[o:o + L[k, 1]]
+
+
+@_jit()
+def _f2(F, L, k):
+    o = L[k, 0]
+    return F[o:o + L[k, 1] * L[k, 2]].reshape((L[k, 1], L[k, 2]))
+
+
+@_jit()
+def _f3(F, L, k):
+    o = L[k, 0]
+    return F[o:o + L[k, 1] * L[k, 2] * L[k, 3]].reshape((L[k, 1], L[k, 2], L[k, 3]))
+
+
+@_jit()
+def _f4(F, L, k):
+    o = L[k, 0]
+    return F[o:o + L[k, 1] * L[k, 2] * L[k, 3] * L[k, 4]].reshape((L[k, 1], L[k, 2], L[k, 3], L[k, 4]))
+
+
+@_jit()
+def interval(active, act, irract, u_now, obs, F, LF, I, LI, S):
+    """One control interval of every active env, serially (see :func:`_interval_packed`)."""
+    _interval_packed(0, active.shape[0], active, act, irract, u_now, obs, F, LF, I, LI, S)
 
 
 @_jit(parallel=True)
-def interval_parallel(n_chunks, *args):
+def interval_parallel(n_chunks, active, act, irract, u_now, obs, F, LF, I, LI, S):
     """:func:`interval` with the envs split into ``n_chunks`` contiguous chunks run on numba's threads
     (every env writes only its own rows; each chunk has its own scratch arrays)."""
-    N = args[0].shape[0]
+    N = active.shape[0]
     for ch in _prange(n_chunks):
-        _interval_range(ch * N // n_chunks, (ch + 1) * N // n_chunks, *args)
+        _interval_packed(ch * N // n_chunks, (ch + 1) * N // n_chunks, active, act, irract, u_now, obs,
+                         F, LF, I, LI, S)
+
+
+@_jit()
+def _interval_packed(e_lo, e_hi, active, act, irract, u_now, obs, F, LF, I, LI, S):
+    """:func:`_interval_range` on the packed arguments (``ttb_env.envs.kernel.PackedArgs``): the
+    float64 arrays are entries of ``F`` (layout ``LF``), the int64 ones of ``I`` (``LI``), in the
+    order of :data:`PACKED_F` and :data:`PACKED_I`; the scalars are ``S`` (:data:`PACKED_S`).  A
+    call then unboxes 11 arguments instead of ~90 (numba: ~70 ns each)."""
+    _interval_range(
+        e_lo, e_hi, active, act, int(S[0]), _f1(F, LF, 0), _f1(I, LI, 0), _f1(I, LI, 1), _f1(I, LI, 2),
+        _f2(F, LF, 1), _f2(F, LF, 2),
+        _f2(F, LF, 3), _f2(F, LF, 4), _f2(F, LF, 5), _f1(I, LI, 3), _f1(F, LF, 6), _f1(F, LF, 7), _f1(F, LF, 8),
+        _f1(F, LF, 9), S[1], _f1(F, LF, 10), S[2], S[3], S[4],
+        _f3(F, LF, 11), _f3(F, LF, 12), _f1(F, LF, 13), _f1(F, LF, 14), S[5], S[6], S[7], S[8], int(S[9]),
+        int(S[10]), _f2(F, LF, 15), _f2(F, LF, 16), S[11] > 0.5, _f3(F, LF, 17), S[12] > 0.5, _f3(F, LF, 18),
+        _f3(F, LF, 19), _f2(F, LF, 20), _f2(F, LF, 21), _f1(F, LF, 22),
+        _f4(F, LF, 23), _f4(F, LF, 24), _f4(F, LF, 25), _f4(F, LF, 26), _f4(F, LF, 27), _f4(F, LF, 28),
+        _f3(F, LF, 29), _f3(F, LF, 30), _f4(F, LF, 31), _f4(F, LF, 32), _f4(F, LF, 33), _f4(F, LF, 34),
+        _f4(F, LF, 35),
+        _f3(F, LF, 36), _f2(F, LF, 37), _f1(I, LI, 4), _f1(F, LF, 38), _f1(F, LF, 39), irract,
+        _f3(F, LF, 40), _f3(F, LF, 41), _f2(F, LF, 42), _f1(F, LF, 43), _f1(F, LF, 44), _f1(F, LF, 45),
+        _f1(F, LF, 46),
+        u_now, _f2(F, LF, 47), _f2(F, LF, 48), _f2(F, LF, 49), _f2(F, LF, 50), _f2(F, LF, 51),
+        _f1(F, LF, 52), _f1(F, LF, 53), _f1(F, LF, 54), _f1(F, LF, 55), _f1(F, LF, 56),
+        _f1(I, LI, 5), _f1(I, LI, 6), _f1(I, LI, 7), _f1(I, LI, 8), _f3(F, LF, 57), _f3(F, LF, 58),
+        _f3(F, LF, 59), _f4(F, LF, 60), _f3(F, LF, 61), obs, _f2(F, LF, 62))
+
+
+#: Order of the packed arguments of :func:`_interval_packed` (float64 arrays, int64 arrays, scalars).
+PACKED_F = ("cfg", "rows_b", "sos", "q", "qd", "qdd", "speed", "x0", "t_start", "d", "a", "D", "Zn", "tx", "th",
+            "T_M", "T_C", "TR", "AR", "BB", "RR", "Mi", "m_a", "Kii", "Kia", "Kaa", "Cii", "Cia", "Caa", "fi0",
+            "fa0", "Aii_inv", "R", "RAi", "Wg", "Wgd", "irrC", "irrxb", "irrx0", "irrh", "k", "c", "B", "k0", "c0",
+            "delta_s", "f0", "fz", "v_est", "sum_az2", "sum_aw2", "peak_az", "bridge_acc_peak",
+            "bridge_disp_peak", "min_contact", "max_stroke", "effort_sum", "rec_az", "rec_deck", "cout", "xout",
+            "dummy3", "out")
+PACKED_I = ("ctrl_idx", "iz", "ip", "step_index", "irrn", "elapsed", "n_clipped", "rec_i", "n_tot")
+PACKED_S = ("n_sub", "dt", "ramp", "wlo", "whi", "l0", "lb", "hL", "hB", "nL", "nBr", "direct", "arrow")
 
 
 @_jit()

@@ -38,6 +38,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from .. import comfort
+from . import kernel
 from ..physics.irregularity import IrregularityProfile
 from ..solver.batched import BatchedCMSSolver
 from .ttb import A_SCALE, RATE_SCALE, SPEED_SCALE, VEL_HP_HZ, VEL_SCALE, TrainTrackBridgeEnv, _scale
@@ -134,8 +135,6 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         # compiled interval (numba backend): constants and scratch arrays
         self.fused = bool(fused)
         if s.backend == "numba" and self.fused:
-            from . import kernel
-
             self._kcfg = kernel.config_vector(self.config, proto, (A_SCALE, RATE_SCALE, SPEED_SCALE, VEL_HP_HZ,
                                                                    VEL_SCALE))
             self._kctrl = np.asarray(self.ctrl_idx, np.int64)
@@ -144,6 +143,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
             self._kf0 = vm.loads(vm.k0)
             self._kout = np.zeros((N, len(kernel.OUT_FIELDS)))
             self._kargs = None
+            self._kp, self._kp_checked = None, False
             n_threads = kernel.num_threads() if parallel else 1
             self._n_chunks = min(N, 4 * n_threads) if n_threads > 1 else 1
             self._kcout = np.zeros((1, N, s.Na))
@@ -238,7 +238,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
                     self._bridge_acc_peak, self._bridge_disp_peak, self._max_stroke, self._effort_sum):
             arr[idx] = 0
         self._min_contact[idx] = math.inf
-        self._kargs = None  # the reset may rebind arrays: gather the kernel's arguments again
+        self._kp_checked = False  # the reset may rebind arrays: check the packed arguments again
         mask = np.zeros(self.num_envs, bool)
         mask[idx] = True
         cf = np.full((self.num_envs, s.Na), np.inf)
@@ -254,7 +254,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         z[-1] = x
         z = self._fM @ z
         if mask.all():
-            self._fz = z
+            self._fz[...] = z  # in place: the compiled interval's packed arena holds these arrays
         else:
             cols = np.repeat(mask, 2 * Nv)
             self._fz[:, cols] = z[:, cols]
@@ -270,7 +270,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         m1 = mask[:, None]
         both = np.concatenate([az, ap], axis=1)
         dt = self.solver.dt
-        self._v_est = np.where(m1, self._v_est + dt * (both - 2 * np.pi * VEL_HP_HZ * self._v_est), self._v_est)
+        self._v_est[...] = np.where(m1, self._v_est + dt * (both - 2 * np.pi * VEL_HP_HZ * self._v_est), self._v_est)
         wz, wp = self._filter(az, ap, mask)
         i = self._rec_i
         e = np.flatnonzero(mask & (i < self._n_tot))
@@ -285,9 +285,9 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         self._rec_deck[e, self._rec_i[e] - 1] = deck[e]
         acc = np.abs(deck).max(axis=1)
         disp = np.abs(q[:, :mb] @ self._rows_b[1])
-        self._bridge_acc_peak = np.where(mask, np.maximum(self._bridge_acc_peak, acc), self._bridge_acc_peak)
-        self._bridge_disp_peak = np.where(mask, np.maximum(self._bridge_disp_peak, disp), self._bridge_disp_peak)
-        self._min_contact = np.where(mask, np.minimum(self._min_contact, contact.min(axis=1)), self._min_contact)
+        self._bridge_acc_peak[...] = np.where(mask, np.maximum(self._bridge_acc_peak, acc), self._bridge_acc_peak)
+        self._bridge_disp_peak[...] = np.where(mask, np.maximum(self._bridge_disp_peak, disp), self._bridge_disp_peak)
+        self._min_contact[...] = np.where(mask, np.minimum(self._min_contact, contact.min(axis=1)), self._min_contact)
         return az, ap, wz, wp
 
     def _substeps_metrics(self, qdd_h, q_h, cf_h, alive_h):
@@ -302,9 +302,9 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
             m = alive_h[j]
             both = np.concatenate([az_h[j], ap_h[j]], axis=1)
             if m.all():
-                self._v_est = self._v_est + dt * (both - c * self._v_est)
+                self._v_est[...] = self._v_est + dt * (both - c * self._v_est)
             else:
-                self._v_est = np.where(m[:, None], self._v_est + dt * (both - c * self._v_est), self._v_est)
+                self._v_est[...] = np.where(m[:, None], self._v_est + dt * (both - c * self._v_est), self._v_est)
             wz_h[j], wp_h[j] = self._filter(az_h[j], ap_h[j], m)
         a1 = alive_h[..., None]
         # records: sample j of env e goes to index rec_i[e] + (number of alive sub-steps before j)
@@ -321,10 +321,9 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         np.maximum(self._peak_az, np.where(a1, np.abs(az_h), 0.0).max(axis=0), out=self._peak_az)
         acc = np.where(alive_h, np.abs(deck_h).max(axis=2), 0.0).max(axis=0)
         disp = np.where(alive_h, np.abs(q_h[:, :, :mb] @ self._rows_b[1]), 0.0).max(axis=0)
-        self._bridge_acc_peak = np.maximum(self._bridge_acc_peak, acc)
-        self._bridge_disp_peak = np.maximum(self._bridge_disp_peak, disp)
-        self._min_contact = np.minimum(self._min_contact,
-                                       np.where(alive_h, cf_h.min(axis=2), np.inf).min(axis=0))
+        np.maximum(self._bridge_acc_peak, acc, out=self._bridge_acc_peak)
+        np.maximum(self._bridge_disp_peak, disp, out=self._bridge_disp_peak)
+        np.minimum(self._min_contact, np.where(alive_h, cf_h.min(axis=2), np.inf).min(axis=0), out=self._min_contact)
         return az_h, ap_h, wz_h, wp_h
 
     def _observe(self, idx, axle=None):
@@ -441,42 +440,60 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
 
     def _interval(self, a, active):
         """Run the compiled interval on validated float64 actions ``a`` (N, n_act); returns the
-        kernel's ``out`` array (N, 9): reward, r_acc, r_stroke, r_effort, r_safety, violation,
-        lift_off, over_stroke, done.  Observations land in ``self._obs``."""
-        from .kernel import interval, interval_parallel
-
-        if self._kargs is None:
-            self._kargs = self._kernel_args()
+        kernel's ``out`` array (N, len(OUT_FIELDS)).  Observations land in ``self._obs``."""
+        kp = self._kp
+        if kp is None or not self._kp_checked:
+            if kp is None or not kp.valid():  # a reset may rebind arrays (grown tables): pack again
+                kp = self._kp = kernel.PackedArgs(self._kernel_spec())
+            self._kp_checked = True
+            self._kargs = kp.args()
         # C-contiguous always: numba would otherwise run a non-contiguous ("A" layout) specialisation
         # compiled earlier in the process, whose summation order differs at round-off level, and the
         # results would depend on the call history (not reproducible across processes)
-        a = np.ascontiguousarray(a, dtype=np.float64)
-        active = np.ascontiguousarray(active, dtype=np.bool_)
+        if not a.flags.c_contiguous:
+            a = np.ascontiguousarray(a)
+        if not active.flags.c_contiguous:
+            active = np.ascontiguousarray(active)
         if self._n_chunks > 1:
-            interval_parallel(self._n_chunks, active, a, *self._kargs)
+            kernel.interval_parallel(self._n_chunks, active, a, *self._kargs)
         else:
-            interval(active, a, *self._kargs)
+            kernel.interval(active, a, *self._kargs)
         self.solver._rows_cache = None
         return self._kout
 
-    def _kernel_args(self):
-        """Arguments of :func:`~ttb_env.envs.kernel.interval` after ``active, actions`` (the arrays
-        themselves, updated in place by the kernel; gathered again after a reset, which may rebind them)."""
+    def _kernel_spec(self):
+        """The arguments of :func:`~ttb_env.envs.kernel.interval` by name (:class:`~ttb_env.envs.kernel.PackedArgs`):
+        constants as values, the state that Python also touches as ``(owner, key)`` references."""
         s = self.solver
         tab, irr, blk = s.table, s.irr, s._blocks
-        return (self.n_sub, self._kcfg, self._kctrl, self._kiz, self._kip, self._rows_b,
-                self._filt.sos,
-                s.q, s.qd, s.qdd, s.step_index, s.speed, s.x0, s.t_start, s.d, s.dt, self._ka, s.ramp,
-                s.window[0], s.window[1], tab.D, s.Z_nodes, tab.x, tab.h, tab.tb.l0, tab.tb.lb, tab.hL, tab.hB,
-                tab.nL, tab.nBr, s.T_M, s.T_C, s.direct, s.TR, s.arrow, s.AR, s.BB, s.RR, s.vehicle.M_i, s.m_a,
-                blk["Kii"], blk["Kia"], blk["Kaa"], blk["Cii"], blk["Cia"], blk["Caa"], blk["fi0"], blk["fa0"],
-                blk["Aii_inv"], blk["R"], blk["RAi"], blk["Wg"], blk["Wgd"],
-                irr.C, irr.xb, irr.n_int, irr.x_first, irr.step, irr.active,
-                s.k, s.c, s.vehicle.B, self._k0, self._c0, s.vehicle.delta_s, self._kf0,
-                self._u, self._fz, self._v_est, self._sum_az2, self._sum_aw2, self._peak_az,
-                self._bridge_acc_peak, self._bridge_disp_peak, self._min_contact, self._max_stroke,
-                self._effort_sum, self._elapsed, self._n_clipped, self._rec_i, self._n_tot, self._rec_az,
-                self._rec_deck, self._kcout, self._kxout, self._kd3, self._obs,self._kout)
+        spec = dict(n_sub=self.n_sub, cfg=self._kcfg, ctrl_idx=self._kctrl, iz=self._kiz, ip=self._kip,
+                    rows_b=self._rows_b, sos=np.ascontiguousarray(self._filt.sos), d=s.d, dt=s.dt,
+                    a=self._ka, ramp=s.ramp, wlo=s.window[0], whi=s.window[1], D=tab.D, Zn=s.Z_nodes, tx=tab.x,
+                    th=tab.h, l0=tab.tb.l0, lb=tab.tb.lb, hL=tab.hL, hB=tab.hB, nL=tab.nL, nBr=tab.nBr, T_M=s.T_M,
+                    T_C=s.T_C, direct=s.direct, TR=s.TR, arrow=s.arrow, AR=s.AR, BB=s.BB, RR=s.RR,
+                    Mi=s.vehicle.M_i, m_a=s.m_a, B=s.vehicle.B, k0=self._k0, c0=self._c0,
+                    delta_s=s.vehicle.delta_s, f0=self._kf0, dummy3=self._kd3)
+        for name in ("q", "qd", "qdd", "step_index", "speed", "x0", "t_start", "k", "c"):
+            spec[name] = (s, name)
+        for name in ("Kii", "Kia", "Kaa", "Cii", "Cia", "Caa", "fi0", "fa0", "Aii_inv", "R", "RAi", "Wg", "Wgd"):
+            spec[name] = (blk, name)
+        for name, attr in (("irrC", "C"), ("irrxb", "xb"), ("irrn", "n_int"), ("irrx0", "x_first"),
+                           ("irrh", "step"), ("irract", "active")):
+            spec[name] = (irr, attr)
+        for name, attr in (("u_now", "_u"), ("fz", "_fz"), ("v_est", "_v_est"), ("sum_az2", "_sum_az2"),
+                           ("sum_aw2", "_sum_aw2"), ("peak_az", "_peak_az"), ("bridge_acc_peak", "_bridge_acc_peak"),
+                           ("bridge_disp_peak", "_bridge_disp_peak"), ("min_contact", "_min_contact"),
+                           ("max_stroke", "_max_stroke"), ("effort_sum", "_effort_sum"), ("elapsed", "_elapsed"),
+                           ("n_clipped", "_n_clipped"), ("rec_i", "_rec_i"), ("n_tot", "_n_tot"),
+                           ("rec_az", "_rec_az"), ("rec_deck", "_rec_deck"), ("cout", "_kcout"), ("xout", "_kxout"),
+                           ("obs", "_obs"), ("out", "_kout")):
+            spec[name] = (self, attr)
+        return spec
+
+    def __getstate__(self):
+        state = self.__dict__.copy()  # the packed arena is rebuilt after unpickling or copying
+        state["_kp"], state["_kargs"], state["_kp_checked"] = None, None, False
+        return state
 
     def _final_infos(self, info, fin):
         """Add the last step's metrics of the sub-envs ``fin`` to ``info``."""
@@ -495,7 +512,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
     def _step_core_numpy(self, a, active):
         """Step the ``active`` sub-envs (the others are advanced too but their results are discarded);
         ``a``: validated float64 actions (N, n_act)."""
-        self._kargs = None
+        self._kp_checked = False
         N, cfg, s = self.num_envs, self.config, self.solver
         a = np.where(active[:, None], a, 0.0)
         clipped = np.count_nonzero(np.abs(a) > 1.0, axis=1)
@@ -546,7 +563,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         self._elapsed += active
         self._effort_sum += np.where(active, r_effort, 0.0)
         with np.errstate(invalid="ignore"):
-            self._max_stroke = np.where(active, np.maximum(self._max_stroke, np.abs(stroke).max(axis=(1, 2))),
+            self._max_stroke[...] = np.where(active, np.maximum(self._max_stroke, np.abs(stroke).max(axis=(1, 2))),
                                         self._max_stroke)
             lift_off = self._min_contact < 0.0
             over_stroke = np.any(np.abs(sc) > cfg["safety_stroke_factor"], axis=(1, 2))
@@ -561,7 +578,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
                     over_stroke=over_stroke)
         obs = self._observe(np.arange(N), (ax_h[-1, :, 0], ax_h[-1, :, 1]))
         obs[~safe] = 0.0
-        self._obs = np.where(active[:, None], obs, self._obs)
+        self._obs[...] = np.where(active[:, None], obs, self._obs)
         info = _masked(info, active)
         self._final_infos(info, np.flatnonzero(active & done))
         return reward, done & active, info

@@ -72,8 +72,8 @@ import math
 import numbers
 
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.signal import CZT
+from scipy.interpolate import CubicSpline, PPoly
+from scipy.signal import CZT, lfilter
 
 __all__ = [
     "GERMAN_A_V",
@@ -347,6 +347,127 @@ class ZeroProfile:
 zero_profile = ZeroProfile()
 
 
+@functools.lru_cache(maxsize=64)
+def _components(spectrum, lam_min, lam_max, n, scale):
+    """``Omega_k`` [rad/m] and ``A_k = scale sqrt(2 S(Omega_k) dOmega)`` [m] of :meth:`IrregularityProfile.sample`
+    (read-only arrays, shared by every sample of the same spectrum, band, count and scale)."""
+    O_l, O_u = 2.0 * math.pi / lam_max, 2.0 * math.pi / lam_min
+    dO = (O_u - O_l) / n
+    omega = O_l + (np.arange(1, n + 1) - 0.5) * dO
+    amplitude = scale * np.sqrt(2.0 * psd(omega, spectrum) * dO)
+    omega.flags.writeable = False
+    amplitude.flags.writeable = False
+    return omega, amplitude
+
+
+@functools.lru_cache(maxsize=32)
+def _czt_factors(n, d_om, x0):
+    """``exp(i k dOmega x0)``, k = 0..n-1 (read-only; see :meth:`IrregularityProfile._sum_uniform`)."""
+    out = np.exp(1j * (np.arange(n) * d_om * x0))
+    out.flags.writeable = False
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def _phasors(om0, d_om, n, x):
+    """``exp(i Omega_k x)`` with ``Omega_k = om0 + k d_om``, k = 0..n-1, by the cumulative product of
+    :meth:`IrregularityProfile._harmonics` (read-only)."""
+    z = np.empty(n, dtype=complex)
+    z[0] = np.exp(1j * om0 * x)
+    z[1:] = np.exp(1j * d_om * x)
+    out = np.cumprod(z)
+    out.flags.writeable = False
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def _grid_phasors(om0, x0, h, n):
+    """``exp(i Omega_1 x_j)`` on the grid ``x_j = x0 + j h``, j = 0..n-1 (read-only)."""
+    out = np.exp(1j * om0 * (x0 + h * np.arange(n)))
+    out.flags.writeable = False
+    return out
+
+
+#: Limit of the Thomas algorithm's pivots of ``tridiag(1, 4, 1)``: ``gamma_i -> 2 - sqrt(3)``.
+_GAMMA = 2.0 - math.sqrt(3.0)
+_N_EXACT = 24  # rows solved with the exact pivots; beyond, |gamma_i - _GAMMA| < 1e-25
+
+
+def _solve_1_4_1(b):
+    """Solve ``x_{i-1} + 4 x_i + x_{i+1} = b_i`` (``x_{-1} = x_n = 0``), shape (n,), n >= 1.
+
+    The Thomas algorithm (no pivoting needed: strictly diagonally dominant): forward
+    ``delta_i = gamma_i (b_i - delta_{i-1})``, back ``x_i = delta_i - gamma_i x_{i+1}``, with pivots
+    ``gamma_0 = 1/4``, ``gamma_i = 1 / (4 - gamma_{i-1})``.  The pivots converge to ``2 - sqrt(3)``
+    (error factor ~0.072 per row), so past the first rows both sweeps are first-order recursive
+    filters (``scipy.signal.lfilter``, C loops) instead of Python loops or a general banded solve.
+    """
+    b = np.asarray(b, dtype=float)
+    n = b.size
+    g = np.empty(min(n, _N_EXACT))
+    delta = np.empty(n)
+    prev = 0.0
+    gam = 0.0
+    for i in range(g.size):
+        gam = 1.0 / (4.0 - gam)
+        g[i] = gam
+        prev = gam * (b[i] - prev)
+        delta[i] = prev
+    if n > g.size:  # delta_i = G b_i - G delta_{i-1}
+        delta[g.size:] = lfilter([_GAMMA], [1.0, _GAMMA], b[g.size:], zi=[-_GAMMA * prev])[0]
+    x = np.empty(n)
+    x[-1] = delta[-1]
+    k = g.size
+    if n - 1 > k:  # x_i = delta_i - G x_{i+1}, i = n-2 .. k
+        x[k:n - 1] = lfilter([1.0], [1.0, _GAMMA], delta[k:n - 1][::-1], zi=[-_GAMMA * x[-1]])[0][::-1]
+    for i in range(min(k, n - 1) - 1, -1, -1):
+        x[i] = delta[i] - g[i] * x[i + 1]
+    return x
+
+
+def clamped_spline_uniform(x0, h, y, slope_first, slope_last) -> PPoly:
+    """The cubic spline through ``y`` on the uniform grid ``x_j = x0 + j h`` [m] with given end
+    slopes (clamped ends): ``scipy.interpolate.CubicSpline(x, y, bc_type=((1, s0), (1, s1)))``
+    without its general set-up (~10x faster for 5000 nodes; equal to round-off, tested).
+
+    The node slopes ``m_j`` solve ``m_{j-1} + 4 m_j + m_{j+1} = 3 (y_{j+1} - y_{j-1}) / h``
+    (:func:`_solve_1_4_1`); on interval ``j`` the cubic is the Hermite interpolant of ``y_j, y_{j+1},
+    m_j, m_{j+1}`` (CubicSpline's coefficient formulas).
+
+    Parameters
+    ----------
+    x0, h : float
+        First node [m] and spacing [m] (> 0).
+    y : ndarray, shape (n,)
+        Values at the nodes [m], n >= 3.
+    slope_first, slope_last : float
+        ``dy/dx`` [-] at the first and last node.
+
+    Returns
+    -------
+    scipy.interpolate.PPoly
+        Breakpoints ``x_j``, coefficients (4, n - 1) in PPoly order.
+    """
+    y = np.asarray(y, dtype=float)
+    n = y.size
+    if n < 3 or not h > 0:
+        raise ValueError(f"clamped_spline_uniform: n = {n}, h = {h!r} are invalid: valid are n >= 3, h > 0")
+    m = np.empty(n)
+    m[0], m[-1] = slope_first, slope_last
+    rhs = 3.0 * (y[2:] - y[:-2]) / h
+    rhs[0] -= m[0]
+    rhs[-1] -= m[-1]
+    m[1:-1] = _solve_1_4_1(rhs)
+    slope = (y[1:] - y[:-1]) / h
+    t = (m[:-1] + m[1:] - 2.0 * slope) / h
+    c = np.empty((4, n - 1))
+    c[0] = t / h
+    c[1] = (slope - m[:-1]) / h - t
+    c[2] = m[:-1]
+    c[3] = y[:-1]
+    return PPoly.construct_fast(c, x0 + h * np.arange(n), extrapolate=True)
+
+
 @functools.lru_cache(maxsize=32)
 def _czt_plan(n_in: int, m: int, w: complex):
     """A reusable ``scipy.signal.CZT`` plan (its set-up, ~1 ms for 2000 x 20 000, is most of the
@@ -418,22 +539,40 @@ class IrregularityProfile:
         self.wavelength_band = wavelength_band
         self.scale = float(scale)
         self.x_range = tuple(x_range)
-        # complex weights c_k = A_k exp(i phi_k) times (i Omega_k)^nu, nu = 0, 1, 2:
-        # r^(nu)(x) = Re sum_k c_k (i Omega_k)^nu exp(i Omega_k x)
-        c = amplitude * np.exp(1j * phase)
-        weights = np.stack([c, 1j * omega * c, -(omega**2) * c], axis=0)  # (3, N)
-        # Re(Z w) as a real product: Z viewed as (n, 2N) [Re, Im interleaved] times
-        # [Re w, -Im w] interleaved (avoids complex BLAS, which is slow for small sizes
-        # when OpenBLAS threads compete for cores)
-        self._wv = np.empty((3, 2 * omega.size))
-        self._wv[:, 0::2] = weights.real
-        self._wv[:, 1::2] = -weights.imag
-        self._wv_all = np.ascontiguousarray(self._wv.T)  # (2N, 3)
         d_om = np.diff(omega)
-        uniform = omega.size >= 2 and np.allclose(d_om, d_om[0], rtol=1e-9, atol=0.0)
+        uniform = omega.size >= 2 and bool(np.abs(d_om - d_om[0]).max() <= 1e-9 * abs(d_om[0]))
         self._d_omega = float(omega[1] - omega[0]) if uniform else None
+        self._cw = None  # complex amplitudes c_k = A_k exp(i phi_k), on first use
+        self._wv_cache = None
         self._spline = None
         self._grid = None
+
+    @property
+    def _c(self):
+        """Complex amplitudes ``c_k = A_k exp(i phi_k)`` [m], shape (N,)."""
+        if self._cw is None:
+            self._cw = self.amplitude * np.exp(1j * self.phase)
+        return self._cw
+
+    @property
+    def _wv(self):
+        """``Re/Im``-interleaved weights of ``r^(nu)``, shape (3, 2N): ``r^(nu)(x) = Re sum_k c_k
+        (i Omega_k)^nu exp(i Omega_k x)`` as the real product of ``exp(i Omega_k x)`` viewed as
+        [Re, Im] pairs with [Re w, -Im w] (avoids complex BLAS, slow for small sizes)."""
+        if self._wv_cache is None:
+            c, om = self._c, self.omega
+            weights = np.stack([c, 1j * om * c, -(om**2) * c], axis=0)  # (3, N)
+            wv = np.empty((3, 2 * om.size))
+            wv[:, 0::2] = weights.real
+            wv[:, 1::2] = -weights.imag
+            self._wv_cache = (wv, np.ascontiguousarray(wv.T))
+        return self._wv_cache[0]
+
+    @property
+    def _wv_all(self):
+        """:attr:`_wv` transposed, shape (2N, 3)."""
+        _ = self._wv  # builds both
+        return self._wv_cache[1]
 
     # ---------------------------------------------------------------- construction
     @classmethod
@@ -480,10 +619,7 @@ class IrregularityProfile:
             raise ValueError(f"x_min={x_lo!r}, x_max={x_hi!r} m are invalid: expected x_min < x_max")
 
         n = int(n_components)
-        O_l, O_u = 2.0 * math.pi / lam_max, 2.0 * math.pi / lam_min
-        dO = (O_u - O_l) / n
-        omega = O_l + (np.arange(1, n + 1) - 0.5) * dO
-        amplitude = scale * np.sqrt(2.0 * psd(omega, spectrum) * dO)
+        omega, amplitude = _components(spectrum.strip().lower(), lam_min, lam_max, n, scale)
         phase = rng.uniform(0.0, 2.0 * math.pi, size=n)
         return cls(omega, amplitude, phase, spectrum=spectrum.strip().lower(),
                    wavelength_band=(lam_min, lam_max), scale=scale, x_range=(x_lo, x_hi))
@@ -558,11 +694,19 @@ class IrregularityProfile:
         if self._d_omega is None:
             return self._sum(x0 + h * np.arange(n), 0)
         d_om = self._d_omega
-        k = np.arange(om.size)
-        d = self.amplitude * np.exp(1j * (self.phase + k * d_om * x0))
+        # d_k = c_k exp(i (k-1) dOmega x0) and exp(i Omega_1 x_j): the second factors are the same for
+        # every profile of one grid and component set (environments: every episode), so cached
+        d = self._c * _czt_factors(om.size, d_om, x0)
         inner = _czt_plan(om.size, n, complex(np.exp(1j * d_om * h)))(d)
-        xj = x0 + h * np.arange(n)
-        return np.real(np.exp(1j * om[0] * xj) * inner)
+        return np.real(_grid_phasors(float(om[0]), x0, h, n) * inner)
+
+    def _slope(self, x):
+        """Exact ``r'(x)`` [-] at one point (the phasors ``exp(i Omega_k x)`` cached: environments ask
+        for the same grid ends every episode)."""
+        om = self.omega
+        if self._d_omega is None:
+            return float(self._sum(np.array([x]), 1)[0])
+        return float(np.real((1j * om * self._c) @ _phasors(float(om[0]), self._d_omega, om.size, x)))
 
     def __call__(self, x, nu=0):
         """Profile ``r(x)`` [m] (nu=0), slope ``r'(x)`` [-] (nu=1) or curvature
@@ -666,12 +810,16 @@ class IrregularityProfile:
         if not np.all(np.isfinite(grid)) or not np.all(steps > 0.0):
             raise ValueError("x_grid must be finite and strictly increasing")
         h = (grid[-1] - grid[0]) / (grid.size - 1)
-        if np.allclose(steps, h, rtol=1e-9, atol=0.0):
+        uniform = bool(np.abs(steps - h).max() <= 1e-9 * h)
+        if uniform:
             r = self._sum_uniform(float(grid[0]), float(h), grid.size)
         else:
             r = self._sum(grid, 0)
-        slope_ends = self._sum(grid[[0, -1]], 1)
-        self._spline = CubicSpline(grid, r, bc_type=((1, slope_ends[0]), (1, slope_ends[1])))
+        slope_ends = [self._slope(float(grid[0])), self._slope(float(grid[-1]))]
+        if uniform:
+            self._spline = clamped_spline_uniform(float(grid[0]), float(h), r, slope_ends[0], slope_ends[1])
+        else:
+            self._spline = CubicSpline(grid, r, bc_type=((1, slope_ends[0]), (1, slope_ends[1])))
         self._grid = (float(grid[0]), float(grid[-1]))
         return self
 

@@ -391,6 +391,8 @@ class BatchedCMSSolver:
         self.qdd = np.zeros((N, self.n))
         self._blocks = {}
         self._build_train_blocks(np.arange(N))
+        # blocks of the base suspension k0, c0 (every env's at construction; copied at resets)
+        self._base_blocks = {name: b[:1].copy() for name, b in self._blocks.items()}
         self.backend = _resolve_backend(backend)
         self.parallel = bool(parallel)
         self._rows_cache = None
@@ -442,6 +444,12 @@ class BatchedCMSSolver:
     def _build_train_blocks(self, idx):
         """Per-vehicle blocks of envs ``idx`` from their ``k``, ``c`` (vectorised over envs and vehicles)."""
         veh, ni = self.vehicle, self.n_i
+        base = getattr(self, "_base_blocks", None)
+        if base is not None and np.array_equal(self.k[idx], np.broadcast_to(veh.k0, self.k[idx].shape)) \
+                and np.array_equal(self.c[idx], np.broadcast_to(veh.c0, self.c[idx].shape)):
+            for name, b in base.items():  # the base suspension: its blocks, built once
+                self._blocks[name][idx] = b
+            return
         a0, a1 = self._a[:2]
         B = veh.B
         k, c = self.k[idx], self.c[idx]                          # (E, Nv, n_e)
@@ -547,9 +555,10 @@ class BatchedCMSSolver:
 
     # ---------------------------------------------------------------- dense system (reset only)
 
-    def _dense_vehicle(self, idx):
-        """Block-diagonal dense vehicle matrices of envs ``idx``: dict of (E, ., .) arrays."""
-        blk, Nv, ni = self._blocks, self.Nv, self.n_i
+    def _dense_vehicle(self, idx, blocks=None):
+        """Block-diagonal dense vehicle matrices of envs ``idx``: dict of (E, ., .) arrays (``blocks``:
+        per-env blocks as ``self._blocks``, the default)."""
+        blk, Nv, ni = (self._blocks if blocks is None else blocks), self.Nv, self.n_i
         E = len(idx)
         j = np.arange(Nv)
 
@@ -559,7 +568,7 @@ class BatchedCMSSolver:
             return out.reshape(E, Nv * a, Nv * c)
 
         out = {name: bd(blk[name], *blk[name].shape[-2:]) for name in ("Kii", "Kia", "Kaa", "Cii", "Cia", "Caa")}
-        out["Mii"] = bd(np.broadcast_to(self.vehicle.M_i, (self.N, Nv, ni, ni)), ni, ni)
+        out["Mii"] = bd(np.broadcast_to(self.vehicle.M_i, (int(idx.max()) + 1, Nv, ni, ni)), ni, ni)
         out["fi0"] = blk["fi0"][idx].reshape(E, -1)
         out["fa0"] = blk["fa0"][idx].reshape(E, -1)
         return out
@@ -608,7 +617,10 @@ class BatchedCMSSolver:
         """
         idx = np.arange(self.N) if idx is None else np.atleast_1d(np.asarray(idx, np.intp))
         if speed is not None:
-            self.speed[idx] = np.broadcast_to(np.asarray(speed, float), idx.shape)
+            speed = np.broadcast_to(np.asarray(speed, float), idx.shape)
+            if not np.all(np.isfinite(speed) & (speed > 0)):
+                raise ValueError(f"speed = {speed!r} is invalid: valid range is (0, inf) [m/s]")
+            self.speed[idx] = speed
         if x0 is not None:
             self.x0[idx] = np.broadcast_to(np.asarray(x0, float), idx.shape)
         for e in idx:
@@ -623,6 +635,10 @@ class BatchedCMSSolver:
             self.set_suspension(k, c, idx)
         self.step_index[idx] = 0
         if len(idx) == 0:
+            return self
+        maps = self._start_maps(idx)
+        if maps is not None:
+            self._reset_by_maps(idx, maps)
             return self
         V = self._dense_vehicle(idx)
         rows = self.rows(0, idx)
@@ -639,6 +655,102 @@ class BatchedCMSSolver:
         qdd = np.linalg.solve(M, (f - _mv(C, qd) - _mv(K, q))[..., None])[..., 0]
         self.q[idx], self.qd[idx], self.qdd[idx] = q, qd, qdd
         return self
+
+    # ---------------------------------------------------------------- initial state by linear maps
+
+    def _start_maps(self, idx):
+        """The linear maps of the initial state of envs ``idx`` (see :meth:`_reset_by_maps`), or None
+        where they do not apply: an env not on the base suspension ``k0, c0``, or starting away from the
+        canonical start positions (beyond 1e-9 m, or with an axle on the other side of a window edge)."""
+        veh = self.vehicle
+        if not (np.array_equal(self.k[idx], np.broadcast_to(veh.k0, self.k[idx].shape))
+                and np.array_equal(self.c[idx], np.broadcast_to(veh.c0, self.c[idx].shape))):
+            return None
+        x = self.axle_positions(0, idx)                                  # (E, Na)
+        bridge = self.scenario.solver.window == "bridge"
+        x0 = self.x0[idx]
+        canon = np.where((bridge & (x0 < 0))[:, None], -self.d, x0[:, None] - self.d)  # t_start's intent
+        if not np.all(np.abs(x - canon) <= 1e-9):
+            return None
+        lo, hi = self.window
+        edges = (lo, hi, self.table.lo, self.table.hi)
+        if any(np.any((x >= e) != (canon >= e)) or np.any((x <= e) != (canon <= e)) for e in edges):
+            return None
+        keys = {c.tobytes() for c in canon}
+        if len(keys) != 1:
+            return None
+        key = keys.pop()
+        cache = self.__dict__.setdefault("_maps_cache", {})
+        if key not in cache:
+            if len(cache) > 16:
+                cache.clear()
+            cache[key] = self._build_start_maps(canon[0])
+        return cache[key]
+
+    def _build_start_maps(self, xc):
+        """Maps of the initial state at the canonical axle positions ``xc`` (Na,) [m], base suspension.
+
+        With ``qd = 0`` and the rows ``G = S(xc)``, ``Gd = v S'``, ``Gdd = v^2 S''``, Eq. (30) gives
+        ``q = q0 + Q_r r`` (static equilibrium ``K_s q = f_s``, or the vehicles on rigid supports) and
+        ``M q'' = f - K q = (f_s - K_s q) + F_rd r' + F_rdd r'' - (v dK1 + v^2 dK2) q``, with
+        ``dK1 = [G^T Caa S'; Cia S']``, ``dK2 = [G^T Ma S''; 0]`` on the track columns, ``F_rd = -[G^T Caa;
+        Cia]``, ``F_rdd = -[G^T Ma; 0]``: every reset is then a few small products (no assembly, no
+        solve).  Returns a dict of arrays."""
+        nB, n, Na = self.nB, self.n, self.Na
+        i, w = self.table.weights(xc)
+        lo, hi = self.window
+        w = w * ((xc >= lo) & (xc <= hi)).astype(float)[:, None]
+        D0, D1 = self.table.D[i], self.table.D[i + 1]                     # (Na, 5, nB)
+        S = [np.einsum("ak,akj->aj", w[:, :3], D0[:, nu:nu + 3]) + np.einsum("ak,akj->aj", w[:, 3:], D1[:, nu:nu + 3])
+             for nu in range(3)]
+        Z = np.einsum("ak,akj->aj", w[:, :3], self.Z_nodes[i]) + np.einsum("ak,akj->aj", w[:, 3:], self.Z_nodes[i + 1])
+        G, S1, S2 = S
+        V = {k: v[0] for k, v in self._dense_vehicle(np.array([0]), self._base_blocks).items()}
+        zr = np.zeros(Na)
+        rows = (G[None], S1[None], S2[None], zr[None], zr[None], zr[None])
+        K_s, f_s = self._system(rows, {k: v[None] for k, v in V.items()}, static=True)
+        K_s, f_s = K_s[0], f_s[0]
+        F_r = np.vstack([-G.T @ V["Kaa"], -V["Kia"]])                    # d f_s / d r
+        if self.initial == "static":
+            sol = np.linalg.solve(K_s, np.column_stack([f_s, F_r]))
+            q0, Q_r = sol[:, 0], sol[:, 1:]
+        else:
+            sol = np.linalg.solve(V["Kii"], np.column_stack([V["fi0"], -V["Kia"]]))
+            q0, Q_r = np.zeros(n), np.zeros((n, Na))
+            q0[nB:], Q_r[nB:] = sol[:, 0], sol[:, 1:]
+        ma = np.tile(self.m_a, self.Nv)
+        M = np.zeros((n, n))
+        M[:nB, :nB] = self.tb.M_B + G.T @ (ma[:, None] * G)
+        M[nB:, nB:] = V["Mii"]
+        dK1 = np.zeros((n, n))
+        dK1[:nB, :nB] = G.T @ V["Caa"] @ S1
+        dK1[nB:, :nB] = V["Cia"] @ S1
+        dK2 = np.zeros((n, n))
+        dK2[:nB, :nB] = G.T @ (ma[:, None] * S2)
+        F_rd = np.vstack([-G.T @ V["Caa"], -V["Cia"]])
+        F_rdd = np.vstack([-G.T * ma, np.zeros((n - nB, Na))])
+        rhs = np.column_stack([f_s - K_s @ q0, F_r - K_s @ Q_r, F_rd, F_rdd, dK1 @ q0, dK1 @ Q_r, dK2 @ q0, dK2 @ Q_r])
+        sol = np.linalg.solve(M, rhs)
+        cut = np.cumsum([1, Na, Na, Na, 1, Na, 1])
+        a0, A_r, A_rd, A_rdd, b1, B1, b2, B2 = np.split(sol, cut, axis=1)
+        return dict(G=G, S1=S1, S2=S2, Z=Z, q0=q0, Q_r=Q_r, a0=a0[:, 0], A_r=A_r, A_rd=A_rd, A_rdd=A_rdd,
+                    b1=b1[:, 0], B1=B1, b2=b2[:, 0], B2=B2)
+
+    def _reset_by_maps(self, idx, m):
+        """Initial state of envs ``idx`` from the maps ``m`` of :meth:`_build_start_maps` (same state as the
+        dense assembly and solves, to round-off; tested)."""
+        E = len(idx)
+        r, rd, rdd = self._irregularity(self.axle_positions(0, idx), self.t_start[idx], idx)
+        v = self.speed[idx][:, None]
+        q = m["q0"] + r @ m["Q_r"].T
+        qdd = (m["a0"] + r @ m["A_r"].T + rd @ m["A_rd"].T + rdd @ m["A_rdd"].T
+               - v * (m["b1"] + r @ m["B1"].T) - v * v * (m["b2"] + r @ m["B2"].T))
+        self.q[idx], self.qd[idx], self.qdd[idx] = q, 0.0, qdd
+        shape = (E,) + m["G"].shape
+        vv = v[:, :, None]
+        rows = (np.broadcast_to(m["G"], shape), vv * m["S1"], vv * vv * m["S2"], r, rd, rdd,
+                np.broadcast_to(m["Z"], shape))
+        self._rows_idx_cache = (idx.copy(), self.step_index[idx].copy(), rows)
 
     def step(self, n_steps: int = 1, contact_out=None, **hist):
         """Advance every env ``n_steps`` Newmark steps.

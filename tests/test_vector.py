@@ -339,6 +339,43 @@ def test_parallel_vector_env_equals_serial():
 
 
 @needs_numba
+def test_packed_arguments_follow_rebound_arrays_and_copies():
+    """The compiled interval's packed arena stays the memory the env reads: after a reset that grows
+    the records (speed below the range: the arrays are rebound, so the arena is rebuilt), and in a
+    deep copy (its own arena); both runs equal the numpy bookkeeping of the same steps."""
+    import copy
+
+    kw = dict(speed_range=(60.0, 70.0))
+    fused, ref = TrainTrackBridgeVectorEnv(2, **kw), TrainTrackBridgeVectorEnv(2, fused=False, **kw)
+    rng = np.random.default_rng(1)
+    acts = rng.uniform(-1, 1, (200, 2) + fused.single_action_space.shape).astype(np.float32)
+
+    def run(env, k0, k1):
+        out = []
+        for a in acts[k0:k1]:
+            o, r, term, trunc, info = env.step(a)
+            out.append(np.concatenate([o.ravel(), r, info["a_w"], info["min_contact_force"]]))
+        return np.array(out)
+
+    for env in (fused, ref):
+        env.reset(seed=3)
+    a1, b1 = run(fused, 0, 30), run(ref, 0, 30)
+    arena = fused._kp
+    n_rec = fused._rec_az.shape[1]
+    for env in (fused, ref):  # 30 m/s < 60 m/s: longer records, rebound arrays
+        env.reset(seed=5, options={"speed": 30.0, "reset_mask": np.array([False, True])})
+    assert fused._rec_az.shape[1] > n_rec
+    a2, b2 = run(fused, 30, 90), run(ref, 30, 90)
+    assert fused._kp is not arena and np.shares_memory(fused._rec_az, fused._kp.F)
+    twin = copy.deepcopy(fused)
+    a3, t3, b3 = run(fused, 90, 150), run(twin, 90, 150), run(ref, 90, 150)
+    assert np.array_equal(a3, t3)
+    assert not np.shares_memory(twin._kp.F, fused._kp.F) and np.shares_memory(twin.solver.q, twin._kp.F)
+    for a, b in ((a1, b1), (a2, b2), (a3, b3)):
+        assert _close(b, a)
+
+
+@needs_numba
 def test_small_inverse_kernel():
     from ttb_env.envs.kernel import _nb_inv
 

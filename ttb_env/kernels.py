@@ -107,8 +107,9 @@ def _nb_workspace(Na, nB, n, ni, Nv):
     back = np.empty(ni)
     wt = np.empty(6)
     Aeff = np.empty((nB, nB))
+    ZT = np.empty((nB, Na))
     return (G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt,
-            Aeff)
+            Aeff, ZT)
 
 
 @_jit()
@@ -127,11 +128,19 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
     n_int = th.shape[0]
     a0, a1, a2, a3, a4, a5 = a[0], a[1], a[2], a[3], a[4], a[5]
     G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt, \
-        Aeff = work
+        Aeff, ZT = work
     v = speed[e]
     k = step_index[e] + 1
     t = t_start[e] + dt * k
     # ---- axle rows by quintic Hermite interpolation, irregularity by its spline
+    s0 = s1 = sg = 0.0
+    if ramp > 0.0 and irract[e]:  # fade-in factor sin^2 of the irregularity and its time derivatives
+        tt = t - t_start[e]
+        tau = min(max(tt, 0.0), ramp)
+        om = np.pi / (2.0 * ramp)
+        s0 = np.sin(om * tau) ** 2
+        s1 = om * np.sin(2 * om * tau) if tt < ramp else 0.0
+        sg = 2 * om * om * np.cos(2 * om * tau) if tt < ramp else 0.0
     for ax in range(Na):
         x = x0[e] + v * t - d[ax]
         if x < 0.0:
@@ -192,12 +201,6 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
             r1 = v * (c1 + c2 * sl * 2.0 + c3 * s2 * 3.0)
             r2 = v * v * (c2 * 2.0 + c3 * sl * 6.0)
             if ramp > 0.0:
-                tt = t - t_start[e]
-                tau = min(max(tt, 0.0), ramp)
-                om = np.pi / (2.0 * ramp)
-                s0 = np.sin(om * tau) ** 2
-                s1 = om * np.sin(2 * om * tau) if tt < ramp else 0.0
-                sg = 2 * om * om * np.cos(2 * om * tau) if tt < ramp else 0.0
                 r[ax] = s0 * rv
                 rd[ax] = s0 * r1 + s1 * rv
                 rdd[ax] = s0 * r2 + 2 * s1 * r1 + sg * rv
@@ -213,17 +216,19 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
     for j in range(n):
         u[j] = a0 * q[e, j] + a2 * qd[e, j] + a3 * qdd[e, j]
         w[j] = a1 * q[e, j] + a4 * qd[e, j] + a5 * qdd[e, j]
+    # the sums over the track DOFs run with the axle loop inside: 3 Na independent accumulators
+    # instead of 3 dependent chains (each sum still adds its terms in the order j = 0, 1, ...)
     for ax in range(Na):
-        s_gw = 0.0
-        s_gu = 0.0
-        s_gdw = 0.0
-        for j in range(nB):
-            s_gw += G[ax, j] * w[j]
-            s_gu += G[ax, j] * u[j]
-            s_gdw += Gd[ax, j] * w[j]
-        Gw[ax] = s_gw
-        GuB[ax] = s_gu
-        GdwB[ax] = s_gdw
+        Gw[ax] = 0.0
+        GuB[ax] = 0.0
+        GdwB[ax] = 0.0
+    for j in range(nB):
+        wj = w[j]
+        uj = u[j]
+        for ax in range(Na):
+            Gw[ax] += G[ax, j] * wj
+            GuB[ax] += G[ax, j] * uj
+            GdwB[ax] += Gd[ax, j] * wj
     # ---- vehicle elimination, per vehicle
     for jv in range(Nv):
         oa = jv * na
@@ -293,14 +298,19 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
                 for i_ in range(mbb):
                     acc += AR[0, i_, r_] * u[i_] + AR[1, i_, r_] * w[i_]
                 y0[mbb + r_] = acc
-            for i_ in range(mbb):  # t = b_b - A_br D^{-1} b_r, with b_b = M_bb u_b + C_bb w_b + M_br u_r + C_br w_r
-                acc = 0.0
-                for k_ in range(mbb):
-                    acc += BB[0, i_, k_] * u[k_] + BB[1, i_, k_] * w[k_]
-                for r_ in range(mrr):
-                    acc += AR[0, i_, r_] * u[mbb + r_] + AR[1, i_, r_] * w[mbb + r_] \
-                        - AR[2, i_, r_] * RR[2, r_] * y0[mbb + r_]
-                q1[i_] = acc
+            # t = b_b - A_br D^{-1} b_r, with b_b = M_bb u_b + C_bb w_b + M_br u_r + C_br w_r
+            for i_ in range(mbb):  # (the bridge-mode loop inside: mb independent sums)
+                q1[i_] = 0.0
+            for k_ in range(mbb):
+                for i_ in range(mbb):
+                    q1[i_] += BB[0, i_, k_] * u[k_] + BB[1, i_, k_] * w[k_]
+            for r_ in range(mrr):
+                ur = u[mbb + r_]
+                wr = w[mbb + r_]
+                rr = RR[2, r_]
+                yr = y0[mbb + r_]
+                for i_ in range(mbb):
+                    q1[i_] += AR[0, i_, r_] * ur + AR[1, i_, r_] * wr - AR[2, i_, r_] * rr * yr
             for i_ in range(mbb):  # x_b = S^{-1} t (t in q1 as scratch)
                 acc = 0.0
                 for k_ in range(mbb):
@@ -322,16 +332,20 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
             for j in range(nB):
                 y0[j] += Z[ax, j] * zt
         # ---- Woodbury capacitance system (Na x Na), Gaussian elimination with partial pivoting
+        for j in range(nB):  # Z^T, so that the capacitance sums below run over contiguous axles
+            for bb in range(Na):
+                ZT[j, bb] = Z[bb, j]
         for aa in range(Na):
             acc = 0.0
-            for j in range(nB):
-                acc += W[aa, j] * y0[j]
-            rhs[aa] = acc
             for bb in range(Na):
-                acc = 0.0
-                for j in range(nB):
-                    acc += W[aa, j] * Z[bb, j]
-                small[aa, bb] = acc + (1.0 if aa == bb else 0.0)
+                small[aa, bb] = 0.0
+            for j in range(nB):
+                waj = W[aa, j]
+                acc += waj * y0[j]
+                for bb in range(Na):
+                    small[aa, bb] += waj * ZT[j, bb]
+            rhs[aa] = acc
+            small[aa, aa] += 1.0
         _nb_gauss_solve(small, rhs, Na)
         for j in range(nB):
             q1[j] = y0[j]
@@ -340,13 +354,13 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
             for j in range(nB):
                 q1[j] -= Z[ax, j] * ra
     for ax in range(Na):
-        s_g = 0.0
-        s_gd = 0.0
-        for j in range(nB):
-            s_g += G[ax, j] * q1[j]
-            s_gd += Gd[ax, j] * q1[j]
-        GxB[ax] = s_g
-        GdxB[ax] = s_gd
+        GxB[ax] = 0.0
+        GdxB[ax] = 0.0
+    for j in range(nB):
+        qj = q1[j]
+        for ax in range(Na):
+            GxB[ax] += G[ax, j] * qj
+            GdxB[ax] += Gd[ax, j] * qj
     for jv in range(Nv):
         oa = jv * na
         for ki in range(ni):
@@ -376,14 +390,18 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
         # G q'_new = a1 G q_new - G w and G q''_new = a0 G q_new - G u (Newmark: q'_new = a1 q_new - w,
         # q''_new = a0 q_new - u), with G q_new, G' q_new from the back-substitution and G w, G u, G' w
         # from the predictors: one new product (G'' q_new) per axle instead of six
+        for ax in range(Na):
+            za[ax] = 0.0  # (za as scratch: G'' q_new)
+        for j in range(nB):
+            qj = q1[j]
+            for ax in range(Na):
+                za[ax] += Gdd[ax, j] * qj
         for jv in range(Nv):
             oa = jv * na
             oi = nB + jv * ni
             for ka in range(na):
                 ax = oa + ka
-                sgddq = 0.0
-                for j in range(nB):
-                    sgddq += Gdd[ax, j] * q1[j]
+                sgddq = za[ax]
                 gx = GxB[ax]
                 gdx = GdxB[ax]
                 GxB[ax] = gx + r[ax]

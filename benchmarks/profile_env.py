@@ -89,7 +89,6 @@ def main(argv=None):
         raise SystemExit("profile_env.py: the compiled backend needs numba (pip install numba)")
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1, 1, (256,) + env.action_space.shape)
-    k = [0]
     # full step incl. resets; episode length
     t_step = per_call(stepper(env, acts), a.duration)
     lengths = []
@@ -107,12 +106,23 @@ def main(argv=None):
     on, off = np.ones(1, bool), np.zeros(1, bool)
     a64 = acts[:, None, :].astype(np.float64)
 
-    def interval_call():
-        k[0] += 1
-        core._interval(a64[k[0] % 256], on)
+    def per_interval(duration, blocks=5):
+        """Seconds per compiled interval within episodes: whole episodes of calls after untimed resets."""
+        best = float("inf")
+        for b in range(blocks):
+            n, t_sum, t_end = 0, 0.0, time.perf_counter() + duration / blocks
+            while time.perf_counter() < t_end:
+                env.reset(seed=b)
+                m = int(core._n_steps_episode[0])
+                t0 = time.perf_counter()
+                for j in range(m):
+                    core._interval(a64[j % 256], on)
+                t_sum += time.perf_counter() - t0
+                n += m
+            best = min(best, t_sum / n)
+        return best
 
-    env.reset(seed=2)
-    t_interval_call = per_call(interval_call, a.duration / 2)  # runs past the episode end: same cost
+    t_interval_call = per_interval(a.duration)
     t_call = per_call(lambda: core._interval(a64[0], off), a.duration / 2)
     reps, t_solver = 20, float("inf")  # 20 env steps of solver steps per call: the call overhead spread thin
     env.reset(seed=2)

@@ -168,13 +168,20 @@ def test_precompute_matches_exact_sum():
     assert prof.precomputed_range is None
 
 
+@pytest.mark.parametrize("compiled", [True, False])
 @pytest.mark.parametrize("n", [3, 4, 25, 26, 27, 500])
-def test_fast_uniform_spline_equals_scipy_cubic_spline(n):
-    """The clamped spline of precompute() on uniform grids (Thomas sweeps as recursive filters) is
-    scipy's CubicSpline with the same end slopes, to round-off."""
+def test_fast_uniform_spline_equals_scipy_cubic_spline(n, compiled, monkeypatch):
+    """The clamped spline of precompute() on uniform grids (Thomas sweeps as recursive filters, or
+    compiled with numba) is scipy's CubicSpline with the same end slopes, to round-off."""
     from scipy.interpolate import CubicSpline
 
+    from ttb_env.physics import irregularity
     from ttb_env.physics.irregularity import clamped_spline_uniform
+
+    if compiled and irregularity._compiled_thomas() is None:
+        pytest.skip("numba not installed")
+    if not compiled:
+        monkeypatch.setattr(irregularity, "_THOMAS", False)
 
     rng = np.random.default_rng(n)
     x = -3.0 + 0.05 * np.arange(n)

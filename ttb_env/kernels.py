@@ -455,6 +455,31 @@ def _nb_steps_par(*args):
         _nb_env(e, *args)
 
 
+@_jit()
+def _nb_solve_141(b, n_exact, gamma):
+    """``ttb_env.physics.irregularity._solve_1_4_1`` compiled: the Thomas sweeps of ``tridiag(1, 4, 1) x
+    = b`` with the exact pivots on the first ``n_exact`` rows and their limit ``gamma`` beyond."""
+    n = b.shape[0]
+    k = min(n, n_exact)
+    g = np.empty(k)
+    delta = np.empty(n)
+    prev = 0.0
+    gam = 0.0
+    for i in range(n):
+        if i < k:
+            gam = 1.0 / (4.0 - gam)
+            g[i] = gam
+            prev = gam * (b[i] - prev)
+        else:
+            prev = gamma * b[i] - gamma * prev
+        delta[i] = prev
+    x = np.empty(n)
+    x[n - 1] = delta[n - 1]
+    for i in range(n - 2, -1, -1):
+        x[i] = delta[i] - (g[i] if i < k else gamma) * x[i + 1]
+    return x
+
+
 # --------------------------------------------------------------------------- environment interval
 
 #: Columns of :func:`interval`'s ``out``: the step's reward terms and flags, then the running
@@ -468,18 +493,47 @@ OUT_BAD_ACTION = 19
 
 @_jit()
 def _nb_inv(A, out):
-    """``out = A^{-1}`` (small dense ``A``), one column at a time by :func:`_nb_gauss_solve`."""
+    """``out = A^{-1}`` (small dense ``A``, not modified): one LU factorisation with partial pivoting,
+    then the ``n`` unit columns by forward and back substitution (~4/3 n^3 flops)."""
     n = A.shape[0]
-    Ac = np.empty((n, n))
-    col = np.empty(n)
-    for j in range(n):
+    LU = np.empty((n, n))
+    perm = np.empty(n, np.int64)
+    for i in range(n):
+        perm[i] = i
+        for k in range(n):
+            LU[i, k] = A[i, k]
+    for c in range(n):
+        p = c
+        best = abs(LU[c, c])
+        for rr in range(c + 1, n):
+            if abs(LU[rr, c]) > best:
+                best = abs(LU[rr, c])
+                p = rr
+        if p != c:
+            for cc in range(n):
+                tmp = LU[c, cc]
+                LU[c, cc] = LU[p, cc]
+                LU[p, cc] = tmp
+            tp = perm[c]
+            perm[c] = perm[p]
+            perm[p] = tp
+        piv = LU[c, c]
+        for rr in range(c + 1, n):
+            fct = LU[rr, c] / piv
+            LU[rr, c] = fct
+            for cc in range(c + 1, n):
+                LU[rr, cc] -= fct * LU[c, cc]
+    for j in range(n):  # column j of A^{-1}: L U x = P e_j
         for i in range(n):
-            col[i] = 1.0 if i == j else 0.0
-            for k in range(n):
-                Ac[i, k] = A[i, k]
-        _nb_gauss_solve(Ac, col, n)
-        for i in range(n):
-            out[i, j] = col[i]
+            acc = 1.0 if perm[i] == j else 0.0
+            for k in range(i):
+                acc -= LU[i, k] * out[k, j]
+            out[i, j] = acc
+        for i in range(n - 1, -1, -1):
+            acc = out[i, j]
+            for k in range(i + 1, n):
+                acc -= LU[i, k] * out[k, j]
+            out[i, j] = acc / LU[i, i]
 
 
 @_jit()
@@ -495,14 +549,18 @@ def _nb_blocks(e, k, c, B, k0, delta_s, f0, Mi, m_a, a0, a1,
     for jv in range(Nv):
         for i in range(n_v):
             for j in range(n_v):
-                sk = 0.0
-                sc = 0.0
-                for el in range(n_e):
-                    bb = B[el, i] * B[el, j]
-                    sk += bb * k[e, jv, el]
-                    sc += bb * c[e, jv, el]
-                Kv[i, j] = sk
-                Cv[i, j] = sc
+                Kv[i, j] = 0.0
+                Cv[i, j] = 0.0
+        for el in range(n_e):  # K_v = sum_el k_el b_el b_el^T (likewise C_v); b_el is sparse
+            ke = k[e, jv, el]
+            ce = c[e, jv, el]
+            for i in range(n_v):
+                bi = B[el, i]
+                if bi != 0.0:
+                    for j in range(n_v):
+                        bb = bi * B[el, j]
+                        Kv[i, j] += bb * ke
+                        Cv[i, j] += bb * ce
         for i in range(n_v):
             acc = f0[i]
             for el in range(n_e):

@@ -393,6 +393,22 @@ _GAMMA = 2.0 - math.sqrt(3.0)
 _N_EXACT = 24  # rows solved with the exact pivots; beyond, |gamma_i - _GAMMA| < 1e-25
 
 
+def _compiled_thomas():
+    """The compiled sweeps of :func:`_solve_1_4_1` (``ttb_env.kernels``), or None without numba."""
+    global _THOMAS
+    if _THOMAS is None:
+        try:
+            from .. import kernels
+
+            _THOMAS = kernels._nb_solve_141 if kernels._numba is not None else False
+        except Exception:  # pragma: no cover
+            _THOMAS = False
+    return _THOMAS or None
+
+
+_THOMAS = None
+
+
 def _solve_1_4_1(b):
     """Solve ``x_{i-1} + 4 x_i + x_{i+1} = b_i`` (``x_{-1} = x_n = 0``), shape (n,), n >= 1.
 
@@ -400,10 +416,14 @@ def _solve_1_4_1(b):
     ``delta_i = gamma_i (b_i - delta_{i-1})``, back ``x_i = delta_i - gamma_i x_{i+1}``, with pivots
     ``gamma_0 = 1/4``, ``gamma_i = 1 / (4 - gamma_{i-1})``.  The pivots converge to ``2 - sqrt(3)``
     (error factor ~0.072 per row), so past the first rows both sweeps are first-order recursive
-    filters (``scipy.signal.lfilter``, C loops) instead of Python loops or a general banded solve.
+    filters (``scipy.signal.lfilter``, C loops) instead of Python loops or a general banded solve;
+    with numba installed, the same sweeps compiled (``ttb_env.kernels._nb_solve_141``, 5x faster).
     """
     b = np.asarray(b, dtype=float)
     n = b.size
+    fast = _compiled_thomas()
+    if fast is not None:
+        return fast(np.ascontiguousarray(b), _N_EXACT, _GAMMA)
     g = np.empty(min(n, _N_EXACT))
     delta = np.empty(n)
     prev = 0.0
@@ -550,8 +570,11 @@ class IrregularityProfile:
     @property
     def _c(self):
         """Complex amplitudes ``c_k = A_k exp(i phi_k)`` [m], shape (N,)."""
-        if self._cw is None:
-            self._cw = self.amplitude * np.exp(1j * self.phase)
+        if self._cw is None:  # (cos and sin: ~3x faster than numpy's complex exp)
+            c = np.empty(self.phase.size, dtype=complex)
+            c.real = self.amplitude * np.cos(self.phase)
+            c.imag = self.amplitude * np.sin(self.phase)
+            self._cw = c
         return self._cw
 
     @property

@@ -46,7 +46,7 @@ def bench_single(env_id, duration, backend="exact"):
 
     import tracemalloc
 
-    env = gym.make(env_id, backend=backend).unwrapped  # compiles / loads the kernel outside the trace
+    gym.make(env_id, backend=backend).unwrapped.reset(seed=0)  # imports, compiles / loads kernels outside the trace
     tracemalloc.start()
     env = gym.make(env_id, backend=backend).unwrapped
     env.reset(seed=0)

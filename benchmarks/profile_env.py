@@ -1,6 +1,6 @@
 """Where the time of one env step goes: the compiled single env taken apart.
 
-    OPENBLAS_NUM_THREADS=1 python benchmarks/profile_env.py [--id ttb_env/TrainTrackBridge-v0] [--duration 2]
+    OPENBLAS_NUM_THREADS=1 python benchmarks/profile_env.py [--id ttb_env/TrainTrackBridge-v0] [--duration 2] [--sections]
 
 Times, per env step (one control interval) of the default backend, with random actions:
 
@@ -13,7 +13,8 @@ Times, per env step (one control interval) of the default backend, with random a
 * ``reset``: one ``env.reset()`` (new speed, new irregularity profile: spectral draw, chirp-z
   tabulation, cubic spline; static equilibrium), spread over the mean episode length;
 
-and the resulting bound on env steps per second; the plain baseline (``backend="exact"``)
+and the resulting bound on env steps per second (``--sections``: the solver step split into its
+parts: axle rows, predictors, vehicle elimination, track solve, back-substitution, update, contact); the plain baseline (``backend="exact"``)
 is measured in the same run.  Each figure is the best of 5 blocks (least disturbed by load).  Also the multiply-adds of one solver step, counted from the
 sizes, and the rate they imply.
 """
@@ -57,6 +58,58 @@ def stepper(env, acts):
     return step
 
 
+#: Section markers of ``ttb_env.kernels._nb_env_step``, in order (``--sections``).
+SECTIONS = (("axle rows, irregularity", "    # ---- Newmark predictors"),
+            ("Newmark predictors", "    # ---- vehicle elimination, per vehicle"),
+            ("vehicle elimination", "    # ---- track solve"),
+            ("track solve", "    # ---- back-substitution of the vehicle DOFs"),
+            ("back-substitution", "    # ---- Newmark update"),
+            ("Newmark update", "    # ---- contact kinematics and forces"),
+            ("contact kinematics and forces", None))
+
+
+def solver_sections(s, reps=400, blocks=5):
+    """Microseconds per solver step spent in each section of the compiled step (``SECTIONS``).
+
+    Copies of ``ttb_env/kernels.py`` that return from the step early (before the next section's
+    marker) are compiled (not cached) and timed on copies of env 0's state; differences of the
+    cumulative times give each section.  Each time is the best of ``blocks`` runs of ``reps`` steps.
+    """
+    import importlib.util
+    import inspect
+    import tempfile
+
+    import ttb_env.kernels as kernels
+
+    src = inspect.getsource(kernels).replace("cache=True", "cache=False")
+    state = [a.copy() for a in (s.q, s.qd, s.qdd, s.step_index)]
+    cf = np.zeros((reps, s.N, s.Na))        # the histories the env's interval asks for, one row per step
+    ax = np.zeros((reps, s.N, 2, s.Na))
+    cum = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k, (_, marker) in enumerate(SECTIONS):
+            v = src if marker is None else src.replace(marker, "    if True:\n        return\n" + marker, 1)
+            if marker is not None and src.count(marker) != 1:
+                raise RuntimeError(f"section marker {marker.strip()!r} not found once in ttb_env/kernels.py")
+            path = os.path.join(tmp, f"_kernels_upto_{k}.py")
+            with open(path, "w") as f:
+                f.write(v)
+            spec = importlib.util.spec_from_file_location(f"_kernels_upto_{k}", path)
+            mod = importlib.util.module_from_spec(spec)
+            spec.loader.exec_module(mod)
+            best = float("inf")
+            for b in range(blocks + 1):  # the first run compiles
+                s.q[:], s.qd[:], s.qdd[:], s.step_index[:] = (a.copy() for a in state)
+                args = s.kernel_args(reps, contact_out=cf, axle_out=ax)
+                t0 = time.perf_counter()
+                mod._nb_env(0, *args)
+                if b:
+                    best = min(best, (time.perf_counter() - t0) / reps)
+            cum.append(best)
+    s.q[:], s.qd[:], s.qdd[:], s.step_index[:] = state
+    return [(name, t - (cum[k - 1] if k else 0.0)) for k, ((name, _), t) in enumerate(zip(SECTIONS, cum))]
+
+
 def flops_per_solver_step(s):
     """Multiply-adds of one compiled Newmark step (Woodbury path) from the model sizes."""
     Na, nB, n, ni, na, Nv = s.Na, s.nB, s.n, s.n_i, s.n_a, s.Nv
@@ -78,6 +131,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--id", default="ttb_env/TrainTrackBridge-v0")
     ap.add_argument("--duration", type=float, default=2.0)
+    ap.add_argument("--sections", action="store_true",
+                    help="also time each section of the compiled solver step (compiles 7 copies, ~2 min)")
     a = ap.parse_args(argv)
     import gymnasium as gym
 
@@ -159,6 +214,16 @@ def main(argv=None):
           f"{tot * u.n_sub / (t_solver * 1e9):.2f} G multiply-adds/s in the solver")
     print(f"bound without any overhead (solver steps only): {1 / t_solver:.0f} env steps/s; "
           f"without resets and Python: {1 / t_interval_call:.0f}")
+    if a.sections:
+        env.reset(seed=2)
+        parts = solver_sections(s)
+        total = sum(t for _, t in parts)
+        print(f"\none solver step by section (us; copies of the kernel returning early, best of 5 x 400 steps):")
+        print(f"| {'section':32s} | {'us / step':>9s} | {'share':>6s} |")
+        print(f"|{'-' * 34}|{'-' * 11}|{'-' * 8}|")
+        for name, t in parts:
+            print(f"| {name:32s} | {t * us:9.2f} | {t / total:6.1%} |")
+        print(f"| {'total':32s} | {total * us:9.2f} | {1:6.0%} |")
 
 
 if __name__ == "__main__":

@@ -270,8 +270,9 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
                 wgd = Wgd[e, jv, ka, kb]
                 for j in range(nB):
                     W[oa + ka, j] += wg * G[oa + kb, j] + wgd * Gd[oa + kb, j]
+    # ---- track solve
     if direct:
-        # ---- track, direct: (A0 + G^T W) xB = M_B uB + C_B wB + G^T zeta, Gaussian elimination (nB x nB);
+        # track, direct: (A0 + G^T W) xB = M_B uB + C_B wB + G^T zeta, Gaussian elimination (nB x nB);
         # cost O(Na nB^2 + nB^3), linear in the number of axles (for Na > ~nB cheaper than Woodbury)
         for j in range(nB):
             acc = 0.0
@@ -289,7 +290,7 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
                     Aeff[j, l] += gj * W[ax, l]
         _nb_gauss_solve(Aeff, q1, nB)
     else:
-        # ---- track: y0 = T_M uB + T_C wB + Z^T zeta  (T_M uB + T_C wB = A0^{-1} (M_B uB + C_B wB))
+        # track: y0 = T_M uB + T_C wB + Z^T zeta  (T_M uB + T_C wB = A0^{-1} (M_B uB + C_B wB))
         if arrow:  # O(mb mr): arrow-structured M_B, C_B, A0 (Schur complement S on the bridge modes)
             mbb = BB.shape[1]
             mrr = nB - mbb
@@ -331,7 +332,7 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
             zt = zeta[ax]
             for j in range(nB):
                 y0[j] += Z[ax, j] * zt
-        # ---- Woodbury capacitance system (Na x Na), Gaussian elimination with partial pivoting
+        # Woodbury capacitance system (Na x Na), Gaussian elimination with partial pivoting
         for j in range(nB):  # Z^T, so that the capacitance sums below run over contiguous axles
             for bb in range(Na):
                 ZT[j, bb] = Z[bb, j]
@@ -353,6 +354,7 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
             ra = rhs[ax]
             for j in range(nB):
                 q1[j] -= Z[ax, j] * ra
+    # ---- back-substitution of the vehicle DOFs
     for ax in range(Na):
         GxB[ax] = 0.0
         GdxB[ax] = 0.0
@@ -386,6 +388,7 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
     if want_a:
         for j in range(n):
             aout[s, e, j] = qdd[e, j]
+    # ---- contact kinematics and forces
     if want_c or want_x:  # axle state and contact forces (Eq. 21) with the new state and rows
         # G q'_new = a1 G q_new - G w and G q''_new = a0 G q_new - G u (Newmark: q'_new = a1 q_new - w,
         # q''_new = a0 q_new - u), with G q_new, G' q_new from the back-substitution and G w, G u, G' w

@@ -777,22 +777,27 @@ class BatchedCMSSolver:
 
     def _step_numba(self, n_steps, contact_out=None, q_out=None, qdd_out=None, axle_out=None):
         """``n_steps`` steps of every env with the compiled kernel (same algorithm as :meth:`_step_numpy`)."""
+        fn = _nb_steps_par if (self.parallel and self.N > 1 and _numba.get_num_threads() > 1) else _nb_steps
+        fn(*self.kernel_args(n_steps, contact_out, q_out, qdd_out, axle_out))
+        self._rows_cache = None
+        return self
+
+    def kernel_args(self, n_steps, contact_out=None, q_out=None, qdd_out=None, axle_out=None):
+        """The arguments of the compiled stepping loops (``ttb_env.kernels._nb_steps``, and ``_nb_env``
+        after its env index) for ``n_steps`` steps with the optional history outputs."""
         tab, irr, blk = self.table, self.irr, self._blocks
         want_c, want_q, want_a = contact_out is not None, q_out is not None, qdd_out is not None
         want_x = axle_out is not None
         dummy = np.zeros((1, 1, 1))
-        fn = _nb_steps_par if (self.parallel and self.N > 1 and _numba.get_num_threads() > 1) else _nb_steps
-        fn(n_steps, self.q, self.qd, self.qdd, self.step_index, self.speed, self.x0, self.t_start,
-           self.d, self.dt, np.array(self._a), self.ramp, self.window[0], self.window[1],
-           tab.D, self.Z_nodes, tab.x, tab.h, tab.tb.l0, tab.tb.lb, tab.hL, tab.hB, tab.nL, tab.nBr,
-           self.T_M, self.T_C, self.direct, self.TR, self.arrow, self.AR, self.BB, self.RR, self.vehicle.M_i, self.m_a,
-           blk["Kii"], blk["Kia"], blk["Kaa"], blk["Cii"], blk["Cia"], blk["Caa"], blk["fi0"], blk["fa0"],
-           blk["Aii_inv"], blk["R"], blk["RAi"], blk["Wg"], blk["Wgd"],
-           irr.C, irr.xb, irr.n_int, irr.x_first, irr.step, irr.active,
-           contact_out if want_c else dummy, want_c, q_out if want_q else dummy, want_q,
-           qdd_out if want_a else dummy, want_a, axle_out if want_x else np.zeros((1, 1, 1, 1)), want_x)
-        self._rows_cache = None
-        return self
+        return (n_steps, self.q, self.qd, self.qdd, self.step_index, self.speed, self.x0, self.t_start,
+                self.d, self.dt, np.array(self._a), self.ramp, self.window[0], self.window[1],
+                tab.D, self.Z_nodes, tab.x, tab.h, tab.tb.l0, tab.tb.lb, tab.hL, tab.hB, tab.nL, tab.nBr,
+                self.T_M, self.T_C, self.direct, self.TR, self.arrow, self.AR, self.BB, self.RR, self.vehicle.M_i,
+                self.m_a, blk["Kii"], blk["Kia"], blk["Kaa"], blk["Cii"], blk["Cia"], blk["Caa"], blk["fi0"],
+                blk["fa0"], blk["Aii_inv"], blk["R"], blk["RAi"], blk["Wg"], blk["Wgd"],
+                irr.C, irr.xb, irr.n_int, irr.x_first, irr.step, irr.active,
+                contact_out if want_c else dummy, want_c, q_out if want_q else dummy, want_q,
+                qdd_out if want_a else dummy, want_a, axle_out if want_x else np.zeros((1, 1, 1, 1)), want_x)
 
     def _step_numpy(self):
         """One Newmark step of every env (numpy; mirrors ``CMSSolver._kernel``)."""

@@ -168,8 +168,22 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         """Speed, irregularity name and seed of sub-env ``i``'s next episode (as ``TrainTrackBridgeEnv.reset``)."""
         return self.proto.draw_episode(self._rng(i), options)
 
-    def _profile(self, irr, irr_seed, v):
-        """The episode's irregularity profile, drawn exactly as the single env draws it.
+    def _profiles(self, draws):
+        """:meth:`_profile` of each ``(irr, irr_seed, v)`` in ``draws``; the profiles on one grid (all
+        speeds up to ``v_max``) are tabulated together (``IrregularityProfile.precompute_many``)."""
+        out, groups = [], {}
+        for k, (irr, irr_seed, v) in enumerate(draws):
+            pg = self._profile(irr, irr_seed, v, tabulate=False)
+            out.append(None if pg is None else pg[0])
+            if pg is not None:
+                groups.setdefault((pg[1][0], pg[1][-1], pg[1].size), (pg[1], []))[1].append(pg[0])
+        for grid, profs in groups.values():
+            IrregularityProfile.precompute_many(profs, grid)
+        return out
+
+    def _profile(self, irr, irr_seed, v, tabulate=True):
+        """The episode's irregularity profile, drawn exactly as the single env draws it (``tabulate=False``:
+        the profile and its grid, not yet tabulated).
 
         The single env splines it on the grid of ``IrregularityProfile.precompute()`` over its whole
         tabulation range; here only the part of that same grid the axles visit (plus 48 nodes each
@@ -191,7 +205,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         lo, hi = self._visit_range(v)
         j0 = max(0, int(np.searchsorted(grid, lo)) - 48)
         j1 = min(n - 1, int(np.searchsorted(grid, hi)) + 48)
-        return p.precompute(x_grid=grid[j0:j1 + 1])
+        return p.precompute(x_grid=grid[j0:j1 + 1]) if tabulate else (p, grid[j0:j1 + 1])
 
     def _visit_range(self, v):
         """Positions [m] the axles can reach in an episode at speed ``v`` (one env step of margin)."""
@@ -209,15 +223,17 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         idx = np.asarray(idx, np.intp)
         if len(idx) == 0:
             return
-        profiles, speeds = [], []
+        draws, speeds = [], []
         for i, sd in zip(idx, seeds):
             if sd is not None:
                 self._np_randoms[i], self._np_random_seeds[i] = seeding.np_random(int(sd))
             v, irr, irr_seed = self._draw(i, options)
             self.episode_irregularity[i], self.episode_irregularity_seed[i] = irr, irr_seed
-            profiles.append(self._profile(irr, irr_seed, v))
-            self.episode_profiles[i] = profiles[-1]
+            draws.append((irr, irr_seed, v))
             speeds.append(v)
+        profiles = self._profiles(draws)
+        for i, p in zip(idx, profiles):
+            self.episode_profiles[i] = p
         speeds = np.array(speeds)
         s = self.solver
         x_range = self._visit_range(speeds.max())

@@ -826,6 +826,14 @@ class IrregularityProfile:
                 raise ValueError(f"dx={dx!r} m is invalid: expected a spacing > 0")
             n = max(int(math.ceil((x_hi - x_lo) / dx)) + 1, 4)
             x_grid = np.linspace(x_lo, x_hi, n)
+        return IrregularityProfile.precompute_many([self], x_grid)[0]
+
+    @staticmethod
+    def precompute_many(profiles, x_grid):
+        """:meth:`precompute` of several profiles on one grid ``x_grid`` (shape (M,), strictly
+        increasing) at once: on a uniform grid, profiles with the same equally spaced components
+        (samples of one band and count) are tabulated by one batched chirp-z transform (what the
+        vector environment does for the episodes it resets together).  Returns ``profiles``."""
         grid = np.asarray(x_grid, dtype=float)
         if grid.ndim != 1 or grid.size < 4:
             raise ValueError(f"x_grid must be a 1-D array of >= 4 points; got shape {grid.shape}")
@@ -834,17 +842,24 @@ class IrregularityProfile:
             raise ValueError("x_grid must be finite and strictly increasing")
         h = (grid[-1] - grid[0]) / (grid.size - 1)
         uniform = bool(np.abs(steps - h).max() <= 1e-9 * h)
-        if uniform:
-            r = self._sum_uniform(float(grid[0]), float(h), grid.size)
+        x0, m = float(grid[0]), grid.size
+        p0 = profiles[0]
+        if uniform and p0._d_omega is not None and all(
+                p.omega is p0.omega or np.array_equal(p.omega, p0.omega) for p in profiles[1:]):
+            om, d_om = p0.omega, p0._d_omega
+            d = np.stack([p._c for p in profiles]) * _czt_factors(om.size, d_om, x0)
+            inner = _czt_plan(om.size, m, complex(np.exp(1j * d_om * h)))(d, axis=-1)
+            R = np.real(_grid_phasors(float(om[0]), x0, float(h), m) * inner)
         else:
-            r = self._sum(grid, 0)
-        slope_ends = [self._slope(float(grid[0])), self._slope(float(grid[-1]))]
-        if uniform:
-            self._spline = clamped_spline_uniform(float(grid[0]), float(h), r, slope_ends[0], slope_ends[1])
-        else:
-            self._spline = CubicSpline(grid, r, bc_type=((1, slope_ends[0]), (1, slope_ends[1])))
-        self._grid = (float(grid[0]), float(grid[-1]))
-        return self
+            R = [p._sum_uniform(x0, float(h), m) if uniform else p._sum(grid, 0) for p in profiles]
+        for p, r in zip(profiles, R):
+            s0, s1 = p._slope(x0), p._slope(float(grid[-1]))
+            if uniform:
+                p._spline = clamped_spline_uniform(x0, float(h), r, s0, s1)
+            else:
+                p._spline = CubicSpline(grid, r, bc_type=((1, s0), (1, s1)))
+            p._grid = (x0, float(grid[-1]))
+        return profiles
 
     def clear_precompute(self):
         """Drop the spline; evaluate by the exact sum again. Returns ``self``."""

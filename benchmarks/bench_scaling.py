@@ -101,6 +101,9 @@ def main(argv=None):
                   f"| {wd[0]:>11s} | {wd[1]:>9s} |")
         p1, pb = exponent(values, t1), exponent(values, tb)
         print(f"growth exponent over the upper sizes: single {p1:.2f}, batched {pb:.2f}")
+        per = [t / v for t, v in zip(tb, values)]  # a linear bound c * size holds with c = max(per)
+        print(f"batched time per unit of {key}: {min(per):.3g}-{max(per):.3g} us (largest at {key} = "
+              f"{values[int(np.argmax(per))]})")
         res[key + "_exponent"] = {"single": p1, "batched": pb}
     if args.json:  # atomically
         with open(args.json + ".partial", "w") as f:

@@ -32,23 +32,25 @@ FASTMATH = {"contract"}
 try:  # pragma: no cover - exercised when numba is installed
     import numba as _numba
 
-    def _jit(parallel=False):
-        return _numba.njit(cache=True, fastmath=FASTMATH, parallel=parallel, nogil=True)
+    def _jit(parallel=False, inline="never"):
+        return _numba.njit(cache=True, fastmath=FASTMATH, parallel=parallel, nogil=True, inline=inline)
 
     _prange = _numba.prange
 except Exception:  # pragma: no cover
     _numba = None
 
-    def _jit(parallel=False):
+    def _jit(parallel=False, inline="never"):
         return lambda f: f
 
     _prange = range
 
 
 @_jit()
-def _nb_gauss_solve(A, b, n):
-    """Solve ``A[:n, :n] x = b[:n]`` in place (``b`` becomes ``x``, ``A`` is overwritten) by Gaussian
-    elimination with partial pivoting: the small dense systems of the compiled kernels."""
+def _nb_lu(A, perm, n):
+    """LU factorisation with partial pivoting of ``A[:n, :n]`` in place (``P A = L U``, unit ``L`` below
+    the diagonal); ``perm[:n]`` receives the row order ``P``."""
+    for i in range(n):
+        perm[i] = i
     for c in range(n):
         p = c
         best = abs(A[c, c])
@@ -61,21 +63,41 @@ def _nb_gauss_solve(A, b, n):
                 tmp = A[c, cc]
                 A[c, cc] = A[p, cc]
                 A[p, cc] = tmp
-            tmp = b[c]
-            b[c] = b[p]
-            b[p] = tmp
+            tp = perm[c]
+            perm[c] = perm[p]
+            perm[p] = tp
         piv = A[c, c]
         for rr in range(c + 1, n):
             fct = A[rr, c] / piv
+            A[rr, c] = fct
             if fct != 0.0:
                 for cc in range(c + 1, n):
                     A[rr, cc] -= fct * A[c, cc]
-                b[rr] -= fct * b[c]
-    for c in range(n - 1, -1, -1):
-        acc = b[c]
-        for cc in range(c + 1, n):
-            acc -= A[c, cc] * b[cc]
-        b[c] = acc / A[c, c]
+
+
+@_jit(inline="always")
+def _nb_lu_solve(LU, perm, b, x, n):
+    """``x[:n] = A^{-1} b`` from :func:`_nb_lu`'s factors (``x`` must not be ``b``)."""
+    for i in range(n):
+        acc = b[perm[i]]
+        for k in range(i):
+            acc -= LU[i, k] * x[k]
+        x[i] = acc
+    for i in range(n - 1, -1, -1):
+        acc = x[i]
+        for k in range(i + 1, n):
+            acc -= LU[i, k] * x[k]
+        x[i] = acc / LU[i, i]
+
+
+@_jit()
+def _nb_gauss_solve(A, b, n):
+    """Solve ``A[:n, :n] x = b[:n]`` in place (``b`` becomes ``x``, ``A`` is overwritten) by Gaussian
+    elimination with partial pivoting (:func:`_nb_lu`): the small dense systems of the compiled kernels."""
+    perm = np.empty(n, np.int64)
+    _nb_lu(A, perm, n)
+    rhs = b[:n].copy()
+    _nb_lu_solve(A, perm, rhs, b, n)
 
 
 @_jit()
@@ -496,47 +518,20 @@ OUT_BAD_ACTION = 19
 
 @_jit()
 def _nb_inv(A, out):
-    """``out = A^{-1}`` (small dense ``A``, not modified): one LU factorisation with partial pivoting,
-    then the ``n`` unit columns by forward and back substitution (~4/3 n^3 flops)."""
+    """``out = A^{-1}`` (small dense ``A``, not modified): one LU factorisation (:func:`_nb_lu`), then
+    the ``n`` unit columns by forward and back substitution (~4/3 n^3 flops)."""
     n = A.shape[0]
-    LU = np.empty((n, n))
+    LU = A.copy()
     perm = np.empty(n, np.int64)
-    for i in range(n):
-        perm[i] = i
-        for k in range(n):
-            LU[i, k] = A[i, k]
-    for c in range(n):
-        p = c
-        best = abs(LU[c, c])
-        for rr in range(c + 1, n):
-            if abs(LU[rr, c]) > best:
-                best = abs(LU[rr, c])
-                p = rr
-        if p != c:
-            for cc in range(n):
-                tmp = LU[c, cc]
-                LU[c, cc] = LU[p, cc]
-                LU[p, cc] = tmp
-            tp = perm[c]
-            perm[c] = perm[p]
-            perm[p] = tp
-        piv = LU[c, c]
-        for rr in range(c + 1, n):
-            fct = LU[rr, c] / piv
-            LU[rr, c] = fct
-            for cc in range(c + 1, n):
-                LU[rr, cc] -= fct * LU[c, cc]
-    for j in range(n):  # column j of A^{-1}: L U x = P e_j
+    _nb_lu(LU, perm, n)
+    e = np.zeros(n)
+    col = np.empty(n)
+    for j in range(n):
+        e[j] = 1.0
+        _nb_lu_solve(LU, perm, e, col, n)
+        e[j] = 0.0
         for i in range(n):
-            acc = 1.0 if perm[i] == j else 0.0
-            for k in range(i):
-                acc -= LU[i, k] * out[k, j]
-            out[i, j] = acc
-        for i in range(n - 1, -1, -1):
-            acc = out[i, j]
-            for k in range(i + 1, n):
-                acc -= LU[i, k] * out[k, j]
-            out[i, j] = acc / LU[i, i]
+            out[i, j] = col[i]
 
 
 @_jit()

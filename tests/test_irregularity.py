@@ -197,6 +197,26 @@ def test_fast_uniform_spline_equals_scipy_cubic_spline(n, compiled, monkeypatch)
         clamped_spline_uniform(0.0, 1.0, [1.0, 2.0], 0.0, 0.0)
 
 
+def test_precompute_many_equals_one_by_one():
+    """Profiles tabulated together (one batched chirp-z transform) get exactly the splines they get
+    one by one, on uniform and non-uniform grids, and match the exact sum."""
+    grid = np.linspace(-20.0, 60.0, 3201)
+    rough = np.sort(np.concatenate([grid[::2], [0.013, 30.0071]]))
+    for g in (grid, rough):
+        ps = [IrregularityProfile.sample(sp, np.random.default_rng(k), -20.0, 60.0)
+              for k, sp in enumerate(["german-low", "german-high", "fra-5"])]
+        qs = [IrregularityProfile.sample(sp, np.random.default_rng(k), -20.0, 60.0)
+              for k, sp in enumerate(["german-low", "german-high", "fra-5"])]
+        assert IrregularityProfile.precompute_many(ps, g) is ps
+        for p, q in zip(ps, qs):
+            q.precompute(g)
+            assert np.array_equal(p._spline.c, q._spline.c) and p.precomputed_range == q.precomputed_range
+            x = np.linspace(-10.0, 50.0, 301)
+            assert np.abs(p(x) - p.exact(x)).max() < 1e-4 * p.std
+    with pytest.raises(ValueError, match="strictly increasing"):
+        IrregularityProfile.precompute_many(ps, grid[::-1])
+
+
 def test_zero_profile():
     assert zero_profile(3.0) == 0.0
     assert isinstance(zero_profile, ZeroProfile)

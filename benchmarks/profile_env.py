@@ -218,7 +218,7 @@ def main(argv=None):
         env.reset(seed=2)
         parts = solver_sections(s)
         total = sum(t for _, t in parts)
-        print(f"\none solver step by section (us; copies of the kernel returning early, best of 5 x 400 steps):")
+        print("\none solver step by section (us; copies of the kernel returning early, best of 5 x 400 steps):")
         print(f"| {'section':32s} | {'us / step':>9s} | {'share':>6s} |")
         print(f"|{'-' * 34}|{'-' * 11}|{'-' * 8}|")
         for name, t in parts:

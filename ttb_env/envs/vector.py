@@ -172,7 +172,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         """:meth:`_profile` of each ``(irr, irr_seed, v)`` in ``draws``; the profiles on one grid (all
         speeds up to ``v_max``) are tabulated together (``IrregularityProfile.precompute_many``)."""
         out, groups = [], {}
-        for k, (irr, irr_seed, v) in enumerate(draws):
+        for irr, irr_seed, v in draws:
             pg = self._profile(irr, irr_seed, v, tabulate=False)
             out.append(None if pg is None else pg[0])
             if pg is not None:

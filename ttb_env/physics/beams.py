@@ -168,7 +168,6 @@ class PseudoStatic:
         object.__setattr__(self, "_segs", segs)
         object.__setattr__(self, "_amp", amp)
         # unknowns per mode: for segment s, [Re e-, Im e-, Re e+, Im e+]
-        rows, rhs = [], []
 
         def basis(seg, x, nu):
             """Row of the 12 unknowns' contributions to psi^(nu)(x) inside segment seg."""

@@ -397,6 +397,7 @@ class BatchedCMSSolver:
         self.parallel = bool(parallel)
         self._rows_cache = None
         self._rows_idx_cache = None  # (idx, their step indices, rows) of the last rows(idx=...) asked for
+        self._maps_cache = {}  # canonical start positions (bytes) -> linear maps of the initial state
         self.reset()
 
     # ---------------------------------------------------------------- set-up
@@ -680,7 +681,7 @@ class BatchedCMSSolver:
         if len(keys) != 1:
             return None
         key = keys.pop()
-        cache = self.__dict__.setdefault("_maps_cache", {})
+        cache = self._maps_cache
         if key not in cache:
             if len(cache) > 16:
                 cache.clear()

@@ -4,19 +4,25 @@
 
 Times, per env step (one control interval) of the default backend, with random actions:
 
+* ``total``: the mean ``env.step`` over a run of whole episodes, resets included (as in training;
+  the best of 5 runs);
 * ``solver``: the ``n_sub`` compiled Newmark steps alone (``BatchedCMSSolver.step`` of one env,
   20 env steps per call);
 * ``interval``: the whole compiled interval (commands, vehicle blocks, solver steps, filter,
-  metrics, reward, observation) without the call overhead;
-* ``call``: numba's dispatch of the ~100 arguments (an interval with no active env);
-* ``python``: ``env.step`` minus the interval (validation, info dict, gymnasium wrappers);
-* ``reset``: one ``env.reset()`` (new speed, new irregularity profile: spectral draw, chirp-z
-  tabulation, cubic spline; static equilibrium), spread over the mean episode length;
+  metrics, reward, observation) within episodes, without the call overhead;
+* ``call``: the compiled interval's call (unboxing, views of the packed arenas, scratch arrays:
+  an interval with no active env);
+* ``end-of-episode metrics``: Sperling ``Wz`` of the records and the EN 1990 deck filter, computed
+  in the last ``env.step`` of an episode, timed in the run;
+* ``reset``: the ``env.reset()`` calls of the run (new speed, new irregularity profile: spectral
+  draw, chirp-z tabulation, cubic spline; initial state), spread over its steps;
+* ``python``: the rest of ``env.step`` (validation, info dict, gymnasium wrappers);
 
 and the resulting bound on env steps per second (``--sections``: the solver step split into its
-parts: axle rows, predictors, vehicle elimination, track solve, back-substitution, update, contact); the plain baseline (``backend="exact"``)
-is measured in the same run.  Each figure is the best of 5 blocks (least disturbed by load).  Also the multiply-adds of one solver step, counted from the
-sizes, and the rate they imply.
+parts: axle rows, predictors, vehicle elimination, track solve, back-substitution, update,
+contact); the plain baseline (``backend="exact"``) is measured in the same run.  The component
+times are the best of 5 blocks (least disturbed by load).  Also the multiply-adds of one solver
+step, counted from the sizes, and the rate they imply.
 """
 
 from __future__ import annotations
@@ -44,18 +50,45 @@ def per_call(fn, duration, blocks=5):
     return best
 
 
-def stepper(env, acts):
-    """A function doing one ``env.step`` with the next of ``acts`` (resetting at episode ends)."""
-    env.reset(seed=0)
-    k = [0]
+def flow(env, acts, duration, core=None):
+    """A stepping run of whole episodes for ``duration`` s (resets included, as in training).
 
-    def step():
-        k[0] += 1
-        _, _, term, trunc, _ = env.step(acts[k[0] % len(acts)])
-        if term or trunc:
-            env.reset()
+    Returns the mean seconds per ``env.step`` (resets spread over the steps), the seconds per
+    step spent in the resets and (with ``core``, the compiled env's vector core) in the
+    end-of-episode metrics within ``env.step``, the mean episode length and the mean reset time.
+    Measured in the flow, not by repeating one call: a reset after an episode runs on caches the
+    stepping filled (about twice its time in a loop of resets)."""
+    t_fin = [0.0]
+    if core is not None:
+        orig = core._final_info
 
-    return step
+        def timed(i):
+            t0 = time.perf_counter()
+            out = orig(i)
+            t_fin[0] += time.perf_counter() - t0
+            return out
+
+        core._final_info = timed  # (an instance attribute over the method, removed below)
+    try:
+        env.reset(seed=0)
+        n = n_ep = 0
+        t_res = 0.0
+        t0 = time.perf_counter()
+        while True:
+            _, _, term, trunc, _ = env.step(acts[n % len(acts)])
+            n += 1
+            if term or trunc:
+                t1 = time.perf_counter()
+                env.reset()
+                t_res += time.perf_counter() - t1
+                n_ep += 1
+                if t1 - t0 >= duration:
+                    break
+        total = time.perf_counter() - t0
+    finally:
+        if core is not None:
+            del core._final_info
+    return total / n, t_res / n, t_fin[0] / n, n / n_ep, t_res / n_ep
 
 
 #: Section markers of ``ttb_env.kernels._nb_env_step``, in order (``--sections``).
@@ -68,12 +101,13 @@ SECTIONS = (("axle rows, irregularity", "    # ---- Newmark predictors"),
             ("contact kinematics and forces", None))
 
 
-def solver_sections(s, reps=400, blocks=5):
+def solver_sections(s, reps=1000, blocks=10):
     """Microseconds per solver step spent in each section of the compiled step (``SECTIONS``).
 
     Copies of ``ttb_env/kernels.py`` that return from the step early (before the next section's
     marker) are compiled (not cached) and timed on copies of env 0's state; differences of the
-    cumulative times give each section.  Each time is the best of ``blocks`` runs of ``reps`` steps.
+    cumulative times give each section.  Each time is the best of ``blocks`` rounds of ``reps`` steps,
+    the variants interleaved within each round.
     """
     import importlib.util
     import inspect
@@ -85,7 +119,7 @@ def solver_sections(s, reps=400, blocks=5):
     state = [a.copy() for a in (s.q, s.qd, s.qdd, s.step_index)]
     cf = np.zeros((reps, s.N, s.Na))        # the histories the env's interval asks for, one row per step
     ax = np.zeros((reps, s.N, 2, s.Na))
-    cum = []
+    mods = []
     with tempfile.TemporaryDirectory() as tmp:
         for k, (_, marker) in enumerate(SECTIONS):
             v = src if marker is None else src.replace(marker, "    if True:\n        return\n" + marker, 1)
@@ -97,15 +131,16 @@ def solver_sections(s, reps=400, blocks=5):
             spec = importlib.util.spec_from_file_location(f"_kernels_upto_{k}", path)
             mod = importlib.util.module_from_spec(spec)
             spec.loader.exec_module(mod)
-            best = float("inf")
-            for b in range(blocks + 1):  # the first run compiles
+            mods.append(mod)
+        cum = [float("inf")] * len(mods)
+        for b in range(blocks + 1):  # the variants interleaved, so that load drifts hit all alike
+            for k, mod in enumerate(mods):  # (round 0 compiles)
                 s.q[:], s.qd[:], s.qdd[:], s.step_index[:] = (a.copy() for a in state)
                 args = s.kernel_args(reps, contact_out=cf, axle_out=ax)
                 t0 = time.perf_counter()
                 mod._nb_env(0, *args)
                 if b:
-                    best = min(best, (time.perf_counter() - t0) / reps)
-            cum.append(best)
+                    cum[k] = min(cum[k], (time.perf_counter() - t0) / reps)
     s.q[:], s.qd[:], s.qdd[:], s.step_index[:] = state
     return [(name, t - (cum[k - 1] if k else 0.0)) for k, ((name, _), t) in enumerate(zip(SECTIONS, cum))]
 
@@ -144,20 +179,11 @@ def main(argv=None):
         raise SystemExit("profile_env.py: the compiled backend needs numba (pip install numba)")
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1, 1, (256,) + env.action_space.shape)
-    # full step incl. resets; episode length
-    t_step = per_call(stepper(env, acts), a.duration)
-    lengths = []
-    env.reset(seed=1)
-    for _ in range(5):
-        n, done = 0, False
-        while not done:
-            done = env.step(acts[n % 256])[2]
-            n += 1
-        lengths.append(n)
-        env.reset()
-    ep_len = float(np.mean(lengths))
-    t_reset = per_call(lambda: env.reset(), a.duration)
-    core, s = u._core, u.solver
+    core = u._core
+    flow(env, acts, 0.2, core)  # warm-up
+    # best of 5 runs of whole episodes (like the parts below: the figure least disturbed by load)
+    t_step, t_reset_per_step, t_final, ep_len, t_reset = min(flow(env, acts, a.duration / 5, core) for _ in range(5))
+    s = u.solver
     on, off = np.ones(1, bool), np.zeros(1, bool)
     a64 = acts[:, None, :].astype(np.float64)
 
@@ -188,10 +214,10 @@ def main(argv=None):
         t0 = time.perf_counter()
         s.step(u.n_sub * reps)
         t_solver = min(t_solver, (time.perf_counter() - t0) / reps)
-    t_base = per_call(stepper(gym.make(a.id, backend="exact"), acts), a.duration)
+    base = gym.make(a.id, backend="exact")
+    t_base = min(flow(base, acts, a.duration / 5)[0] for _ in range(5))
     t_int = t_interval_call - t_call
-    t_reset_per_step = t_reset / ep_len
-    t_python = t_step - t_interval_call - t_reset_per_step
+    t_python = t_step - t_interval_call - t_reset_per_step - t_final
     us = 1e6
     print(f"{a.id}: {u.Nv} vehicles, {s.Na} axles, nB = {s.nB} track DOFs (mb {s.mb}), n = {s.n}, "
           f"{u.n_sub} solver steps per env step, mean episode {ep_len:.0f} steps; "
@@ -200,14 +226,16 @@ def main(argv=None):
             ("rest of the interval (blocks, filter, metrics, reward, obs)", t_int - t_solver),
             ("numba call of the interval (argument dispatch)", t_call),
             ("python env.step around it (checks, info, wrappers)", t_python),
-            ("reset, per step (one reset / episode length)", t_reset_per_step)]
+            ("end-of-episode metrics (Sperling Wz, EN 1990 deck filter)", t_final),
+            ("reset, per step (resets in the flow / steps)", t_reset_per_step)]
     print(f"| {'part':60s} | {'us / env step':>13s} | {'share':>6s} |")
     print(f"|{'-' * 62}|{'-' * 15}|{'-' * 8}|")
     for name, t in rows:
         print(f"| {name:60s} | {t * us:13.1f} | {t / t_step:6.1%} |")
-    print(f"| {'total (measured env.step incl. resets)':60s} | {t_step * us:13.1f} | {1:6.0%} |")
+    print(f"| {'total (mean env.step incl. resets, whole episodes)':60s} | {t_step * us:13.1f} | {1:6.0%} |")
     print(f"\nenv steps/s: compiled {1 / t_step:.0f}, exact baseline {1 / t_base:.0f} "
-          f"(x{t_base / t_step:.1f}); reset {t_reset * 1e3:.2f} ms")
+          f"(x{t_base / t_step:.1f}); reset {t_reset * 1e3:.2f} ms in the flow "
+          f"({per_call(lambda: env.reset(), a.duration / 2) * 1e3:.2f} ms in a loop of resets)")
     f = flops_per_solver_step(s)
     tot = sum(f.values())
     print(f"multiply-adds per solver step: {tot:.0f} ({', '.join(f'{k} {v:.0f}' for k, v in f.items())}); "
@@ -218,7 +246,7 @@ def main(argv=None):
         env.reset(seed=2)
         parts = solver_sections(s)
         total = sum(t for _, t in parts)
-        print("\none solver step by section (us; copies of the kernel returning early, best of 5 x 400 steps):")
+        print("\none solver step by section (us; copies of the kernel returning early, best of 10 interleaved rounds of 1000 steps):")
         print(f"| {'section':32s} | {'us / step':>9s} | {'share':>6s} |")
         print(f"|{'-' * 34}|{'-' * 11}|{'-' * 8}|")
         for name, t in parts:

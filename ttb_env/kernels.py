@@ -153,6 +153,7 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
         Aeff, ZT = work
     v = speed[e]
     k = step_index[e] + 1
+    step_index[e] = k  # (read only above; set here so that the truncated copies of profile_env advance too)
     t = t_start[e] + dt * k
     # ---- axle rows by quintic Hermite interpolation, irregularity by its spline
     s0 = s1 = sg = 0.0
@@ -403,7 +404,6 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
         qd[e, j] = qd[e, j] + dt * (0.5 * qdd[e, j] + 0.5 * qdd1)
         qdd[e, j] = qdd1
         q[e, j] = q1[j]
-    step_index[e] = k
     if want_q:
         for j in range(n):
             qout[s, e, j] = q[e, j]

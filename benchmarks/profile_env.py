@@ -194,12 +194,12 @@ def main(argv=None):
             n, t_sum, t_end = 0, 0.0, time.perf_counter() + duration / blocks
             while time.perf_counter() < t_end:
                 env.reset(seed=b)
-                m = int(core._n_steps_episode[0])
                 t0 = time.perf_counter()
-                for j in range(m):
-                    core._interval(a64[j % 256], on)
+                for j in range(int(core._n_steps_episode[0])):
+                    if core._interval(a64[j % 256], on)[0, 8] > 0.5:  # the episode's end (or a violation)
+                        break
                 t_sum += time.perf_counter() - t0
-                n += m
+                n += j + 1
             best = min(best, t_sum / n)
         return best
 

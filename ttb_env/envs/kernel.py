@@ -74,7 +74,6 @@ class PackedArgs:
     """
 
     def __init__(self, spec: dict):
-        self.spec = spec
         self._views = []   # (owner, key, view) of the referenced arrays
         arenas = []
         for names, dtype in ((PACKED_F, np.float64), (PACKED_I, np.int64)):
@@ -94,7 +93,7 @@ class PackedArgs:
                 layout[k, 0] = o
                 layout[k, 1:1 + v.ndim] = v.shape
                 ref = spec[n]
-                if isinstance(ref, tuple) and len(ref) == 2 and not isinstance(ref[0], np.ndarray):
+                if self._is_ref(ref):
                     self._set(ref, view)
                     self._views.append((ref[0], ref[1], view))
             arenas += [arena, layout]
@@ -106,8 +105,13 @@ class PackedArgs:
                 raise TypeError(f"argument {n!r} must be a C-contiguous array")
 
     @staticmethod
+    def _is_ref(value):
+        """Whether a spec value is an ``(owner, key)`` reference (not the argument itself)."""
+        return isinstance(value, tuple) and len(value) == 2 and not isinstance(value[0], np.ndarray)
+
+    @staticmethod
     def _get(ref):
-        if isinstance(ref, tuple) and len(ref) == 2 and not isinstance(ref[0], np.ndarray):
+        if PackedArgs._is_ref(ref):
             owner, key = ref
             return owner[key] if isinstance(owner, dict) else getattr(owner, key)
         return ref
@@ -123,7 +127,7 @@ class PackedArgs:
     def valid(self) -> bool:
         """Whether every referenced attribute still is its arena view (and the pass-through arrays C-contiguous)."""
         for owner, key, view in self._views:
-            if (owner[key] if isinstance(owner, dict) else getattr(owner, key)) is not view:
+            if self._get((owner, key)) is not view:
                 return False
         return all(self._get(r).flags.c_contiguous for r in self._extra)
 

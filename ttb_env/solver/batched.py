@@ -446,8 +446,7 @@ class BatchedCMSSolver:
         """Per-vehicle blocks of envs ``idx`` from their ``k``, ``c`` (vectorised over envs and vehicles)."""
         veh, ni = self.vehicle, self.n_i
         base = getattr(self, "_base_blocks", None)
-        if base is not None and np.array_equal(self.k[idx], np.broadcast_to(veh.k0, self.k[idx].shape)) \
-                and np.array_equal(self.c[idx], np.broadcast_to(veh.c0, self.c[idx].shape)):
+        if base is not None and self._on_base_suspension(idx):
             for name, b in base.items():  # the base suspension: its blocks, built once
                 self._blocks[name][idx] = b
             return
@@ -479,6 +478,12 @@ class BatchedCMSSolver:
                           ("fi0", f[..., :ni]), ("fa0", f[..., ni:]), ("Aii_inv", Aii_inv), ("R", R),
                           ("RAi", RAi), ("Wg", Wg), ("Wgd", Wgd)):
             blk[name][idx] = val
+
+    def _on_base_suspension(self, idx):
+        """Whether every env of ``idx`` has the vehicle's base ``k0, c0`` on every element."""
+        veh = self.vehicle
+        return bool(np.array_equal(self.k[idx], np.broadcast_to(veh.k0, self.k[idx].shape))
+                    and np.array_equal(self.c[idx], np.broadcast_to(veh.c0, self.c[idx].shape)))
 
     def set_suspension(self, k=None, c=None, idx=None):
         """Set ``k`` [N/m] and/or ``c`` [N s/m] of envs ``idx`` (default all); each broadcast to
@@ -517,22 +522,24 @@ class BatchedCMSSolver:
         k = self.step_index[envs] if step_index is None else np.broadcast_to(step_index, envs.shape)
         t = self.t_start[envs] + self.dt * k
         x = self.x0[envs][:, None] + self.speed[envs][:, None] * t[:, None] - self.d
+        S0, S1, S2, Z = self._shape_rows(x)
+        v = self.speed[envs][:, None, None]
+        r, rd, rdd = self._irregularity(x, t, envs)
+        return S0, v * S1, v * v * S2, r, rd, rdd, Z
+
+    def _shape_rows(self, x):
+        """``S, S', S''`` and ``Z = (A0^{-1} S^T)^T`` at axle positions ``x`` [m] (any leading shape, then
+        Na) by the table's quintic Hermite interpolation, zero outside the window: each ``x.shape + (nB,)``."""
         tab = self.table
         i, w = tab.weights(x)
         lo, hi = self.window
-        chi = ((x >= lo) & (x <= hi)).astype(float)
-        w = w * chi[..., None]
-        D0, D1 = tab.D[i], tab.D[i + 1]                               # (E, Na, 5, nB)
-        v = self.speed[envs][:, None, None]
-        S = []
-        for nu in range(3):
-            S.append(np.einsum("...k,...kj->...j", w[..., :3], D0[..., nu:nu + 3, :])
-                     + np.einsum("...k,...kj->...j", w[..., 3:], D1[..., nu:nu + 3, :]))
-        G, Gd, Gdd = S[0], v * S[1], v * v * S[2]
+        w = w * ((x >= lo) & (x <= hi)).astype(float)[..., None]
+        D0, D1 = tab.D[i], tab.D[i + 1]                               # (..., Na, 5, nB)
+        S = [np.einsum("...k,...kj->...j", w[..., :3], D0[..., nu:nu + 3, :])
+             + np.einsum("...k,...kj->...j", w[..., 3:], D1[..., nu:nu + 3, :]) for nu in range(3)]
         Z = (np.einsum("...k,...kj->...j", w[..., :3], self.Z_nodes[i])
              + np.einsum("...k,...kj->...j", w[..., 3:], self.Z_nodes[i + 1]))
-        r, rd, rdd = self._irregularity(x, t, envs)
-        return G, Gd, Gdd, r, rd, rdd, Z
+        return S[0], S[1], S[2], Z
 
     def _irregularity(self, x, t, envs):
         if not self.irr.active[envs].any():
@@ -663,9 +670,7 @@ class BatchedCMSSolver:
         """The linear maps of the initial state of envs ``idx`` (see :meth:`_reset_by_maps`), or None
         where they do not apply: an env not on the base suspension ``k0, c0``, or starting away from the
         canonical start positions (beyond 1e-9 m, or with an axle on the other side of a window edge)."""
-        veh = self.vehicle
-        if not (np.array_equal(self.k[idx], np.broadcast_to(veh.k0, self.k[idx].shape))
-                and np.array_equal(self.c[idx], np.broadcast_to(veh.c0, self.c[idx].shape))):
+        if not self._on_base_suspension(idx):
             return None
         x = self.axle_positions(0, idx)                                  # (E, Na)
         bridge = self.scenario.solver.window == "bridge"
@@ -698,14 +703,7 @@ class BatchedCMSSolver:
         Cia]``, ``F_rdd = -[G^T Ma; 0]``: every reset is then a few small products (no assembly, no
         solve).  Returns a dict of arrays."""
         nB, n, Na = self.nB, self.n, self.Na
-        i, w = self.table.weights(xc)
-        lo, hi = self.window
-        w = w * ((xc >= lo) & (xc <= hi)).astype(float)[:, None]
-        D0, D1 = self.table.D[i], self.table.D[i + 1]                     # (Na, 5, nB)
-        S = [np.einsum("ak,akj->aj", w[:, :3], D0[:, nu:nu + 3]) + np.einsum("ak,akj->aj", w[:, 3:], D1[:, nu:nu + 3])
-             for nu in range(3)]
-        Z = np.einsum("ak,akj->aj", w[:, :3], self.Z_nodes[i]) + np.einsum("ak,akj->aj", w[:, 3:], self.Z_nodes[i + 1])
-        G, S1, S2 = S
+        G, S1, S2, Z = self._shape_rows(xc)
         V = {k: v[0] for k, v in self._dense_vehicle(np.array([0]), self._base_blocks).items()}
         zr = np.zeros(Na)
         rows = (G[None], S1[None], S2[None], zr[None], zr[None], zr[None])

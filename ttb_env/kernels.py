@@ -127,11 +127,12 @@ def _nb_workspace(Na, nB, n, ni, Nv):
     GxB = np.empty(Na)
     GdxB = np.empty(Na)
     back = np.empty(ni)
-    wt = np.empty(6)
+    wt = np.empty((Na, 6))
+    node = np.empty(Na, np.int64)
     Aeff = np.empty((nB, nB))
     ZT = np.empty((nB, Na))
     return (G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt,
-            Aeff, ZT)
+            Aeff, ZT, node)
 
 
 @_jit()
@@ -150,7 +151,7 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
     n_int = th.shape[0]
     a0, a1, a2, a3, a4, a5 = a[0], a[1], a[2], a[3], a[4], a[5]
     G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt, \
-        Aeff, ZT = work
+        Aeff, ZT, node = work
     v = speed[e]
     k = step_index[e] + 1
     step_index[e] = k  # (read only above; set here so that the truncated copies of profile_env advance too)
@@ -164,6 +165,9 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
         s0 = np.sin(om * tau) ** 2
         s1 = om * np.sin(2 * om * tau) if tt < ramp else 0.0
         sg = 2 * om * om * np.cos(2 * om * tau) if tt < ramp else 0.0
+    # (two passes: first the scalar work of every axle (node, Hermite weights, irregularity), whose
+    # iterations are independent, then the interpolation of the rows, vectorised over the track DOFs)
+    vv = v * v
     for ax in range(Na):
         x = x0[e] + v * t - d[ax]
         if x < 0.0:
@@ -184,27 +188,13 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
         t4 = t3 * tl
         t5 = t4 * tl
         on = 1.0 if (x >= wlo and x <= whi and x >= -l0 and x <= lb + l0) else 0.0
-        w0 = on * (1.0 - 10.0 * t3 + 15.0 * t4 - 6.0 * t5)
-        w1 = on * (h * (tl - 6.0 * t3 + 8.0 * t4 - 3.0 * t5))
-        w2 = on * (h * h * 0.5 * (t2 - 3.0 * t3 + 3.0 * t4 - t5))
-        w3 = on * (10.0 * t3 - 15.0 * t4 + 6.0 * t5)
-        w4 = on * (h * (-4.0 * t3 + 7.0 * t4 - 3.0 * t5))
-        w5 = on * (h * h * 0.5 * (t3 - 2.0 * t4 + t5))
-        vv = v * v
-        for j in range(nB):
-            g0 = w0 * D[i, 0, j] + w1 * D[i, 1, j] + w2 * D[i, 2, j] + \
-                w3 * D[i + 1, 0, j] + w4 * D[i + 1, 1, j] + w5 * D[i + 1, 2, j]
-            g1 = w0 * D[i, 1, j] + w1 * D[i, 2, j] + w2 * D[i, 3, j] + \
-                w3 * D[i + 1, 1, j] + w4 * D[i + 1, 2, j] + w5 * D[i + 1, 3, j]
-            g2 = w0 * D[i, 2, j] + w1 * D[i, 3, j] + w2 * D[i, 4, j] + \
-                w3 * D[i + 1, 2, j] + w4 * D[i + 1, 3, j] + w5 * D[i + 1, 4, j]
-            G[ax, j] = g0
-            Gd[ax, j] = v * g1
-            Gdd[ax, j] = vv * g2
-        if not direct:
-            for j in range(nB):
-                Z[ax, j] = w0 * Zn[i, 0, j] + w1 * Zn[i, 1, j] + w2 * Zn[i, 2, j] + \
-                    w3 * Zn[i + 1, 0, j] + w4 * Zn[i + 1, 1, j] + w5 * Zn[i + 1, 2, j]
+        node[ax] = i
+        wt[ax, 0] = on * (1.0 - 10.0 * t3 + 15.0 * t4 - 6.0 * t5)
+        wt[ax, 1] = on * (h * (tl - 6.0 * t3 + 8.0 * t4 - 3.0 * t5))
+        wt[ax, 2] = on * (h * h * 0.5 * (t2 - 3.0 * t3 + 3.0 * t4 - t5))
+        wt[ax, 3] = on * (10.0 * t3 - 15.0 * t4 + 6.0 * t5)
+        wt[ax, 4] = on * (h * (-4.0 * t3 + 7.0 * t4 - 3.0 * t5))
+        wt[ax, 5] = on * (h * h * 0.5 * (t3 - 2.0 * t4 + t5))
         if irract[e]:
             m = irrn[e]
             jj = int(np.floor((x - irrx0[e]) / irrh[e]))
@@ -235,6 +225,23 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
             r[ax] = 0.0
             rd[ax] = 0.0
             rdd[ax] = 0.0
+    for ax in range(Na):
+        i = node[ax]
+        w0, w1, w2, w3, w4, w5 = wt[ax, 0], wt[ax, 1], wt[ax, 2], wt[ax, 3], wt[ax, 4], wt[ax, 5]
+        for j in range(nB):
+            g0 = w0 * D[i, 0, j] + w1 * D[i, 1, j] + w2 * D[i, 2, j] + \
+                w3 * D[i + 1, 0, j] + w4 * D[i + 1, 1, j] + w5 * D[i + 1, 2, j]
+            g1 = w0 * D[i, 1, j] + w1 * D[i, 2, j] + w2 * D[i, 3, j] + \
+                w3 * D[i + 1, 1, j] + w4 * D[i + 1, 2, j] + w5 * D[i + 1, 3, j]
+            g2 = w0 * D[i, 2, j] + w1 * D[i, 3, j] + w2 * D[i, 4, j] + \
+                w3 * D[i + 1, 2, j] + w4 * D[i + 1, 3, j] + w5 * D[i + 1, 4, j]
+            G[ax, j] = g0
+            Gd[ax, j] = v * g1
+            Gdd[ax, j] = vv * g2
+        if not direct:
+            for j in range(nB):
+                Z[ax, j] = w0 * Zn[i, 0, j] + w1 * Zn[i, 1, j] + w2 * Zn[i, 2, j] + \
+                    w3 * Zn[i + 1, 0, j] + w4 * Zn[i + 1, 1, j] + w5 * Zn[i + 1, 2, j]
     # ---- Newmark predictors
     for j in range(n):
         u[j] = a0 * q[e, j] + a2 * qd[e, j] + a3 * qdd[e, j]
@@ -317,11 +324,15 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
         if arrow:  # O(mb mr): arrow-structured M_B, C_B, A0 (Schur complement S on the bridge modes)
             mbb = BB.shape[1]
             mrr = nB - mbb
-            for r_ in range(mrr):  # b_r = M_rr u_r + C_rr w_r + M_br^T u_b + C_br^T w_b
-                acc = RR[0, r_] * u[mbb + r_] + RR[1, r_] * w[mbb + r_]
-                for i_ in range(mbb):
-                    acc += AR[0, i_, r_] * u[i_] + AR[1, i_, r_] * w[i_]
-                y0[mbb + r_] = acc
+            # b_r = M_rr u_r + C_rr w_r + M_br^T u_b + C_br^T w_b (the rail-mode loop inside: contiguous rows
+            # of AR, every sum still in the order i = 0, 1, ...)
+            for r_ in range(mrr):
+                y0[mbb + r_] = RR[0, r_] * u[mbb + r_] + RR[1, r_] * w[mbb + r_]
+            for i_ in range(mbb):
+                ui = u[i_]
+                wi = w[i_]
+                for r_ in range(mrr):
+                    y0[mbb + r_] += AR[0, i_, r_] * ui + AR[1, i_, r_] * wi
             # t = b_b - A_br D^{-1} b_r, with b_b = M_bb u_b + C_bb w_b + M_br u_r + C_br w_r
             for i_ in range(mbb):  # (the bridge-mode loop inside: mb independent sums)
                 q1[i_] = 0.0
@@ -340,11 +351,12 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
                 for k_ in range(mbb):
                     acc += BB[2, i_, k_] * q1[k_]
                 y0[i_] = acc
-            for r_ in range(mrr):  # x_r = D^{-1} (b_r - A_br^T x_b)
-                acc = y0[mbb + r_]
-                for i_ in range(mbb):
-                    acc -= AR[2, i_, r_] * y0[i_]
-                y0[mbb + r_] = RR[2, r_] * acc
+            for i_ in range(mbb):  # x_r = D^{-1} (b_r - A_br^T x_b)
+                xb = y0[i_]
+                for r_ in range(mrr):
+                    y0[mbb + r_] -= AR[2, i_, r_] * xb
+            for r_ in range(mrr):
+                y0[mbb + r_] *= RR[2, r_]
         else:
             for j in range(nB):
                 acc = 0.0
@@ -359,16 +371,20 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
         for j in range(nB):  # Z^T, so that the capacitance sums below run over contiguous axles
             for bb in range(Na):
                 ZT[j, bb] = Z[bb, j]
+        # (the track-DOF loop outside: Na + Na^2 independent sums instead of Na dependent chains, each sum
+        # still in the order j = 0, 1, ...)
         for aa in range(Na):
-            acc = 0.0
+            rhs[aa] = 0.0
             for bb in range(Na):
                 small[aa, bb] = 0.0
-            for j in range(nB):
+        for j in range(nB):
+            yj = y0[j]
+            for aa in range(Na):
                 waj = W[aa, j]
-                acc += waj * y0[j]
+                rhs[aa] += waj * yj
                 for bb in range(Na):
                     small[aa, bb] += waj * ZT[j, bb]
-            rhs[aa] = acc
+        for aa in range(Na):
             small[aa, aa] += 1.0
         _nb_gauss_solve(small, rhs, Na)
         for j in range(nB):

@@ -36,6 +36,15 @@ try:  # pragma: no cover - exercised when numba is installed
         return _numba.njit(cache=True, fastmath=FASTMATH, parallel=parallel, nogil=True, inline=inline)
 
     _prange = _numba.prange
+
+    @_numba.extending.intrinsic
+    def _voidptr(typingctx, addr):
+        """The integer address ``addr`` as a ``void *`` (for :func:`_numba.carray` views of the arenas)."""
+        def codegen(context, builder, sig, args):
+            return builder.inttoptr(args[0], context.get_value_type(_numba.types.voidptr))
+        return _numba.types.voidptr(addr), codegen
+
+    _carray = _numba.carray
 except Exception:  # pragma: no cover
     _numba = None
 
@@ -91,48 +100,95 @@ def _nb_lu_solve(LU, perm, b, x, n):
 
 
 @_jit()
-def _nb_gauss_solve(A, b, n):
+def _nb_gauss_solve(A, b, n, perm, tmp):
     """Solve ``A[:n, :n] x = b[:n]`` in place (``b`` becomes ``x``, ``A`` is overwritten) by Gaussian
-    elimination with partial pivoting (:func:`_nb_lu`): the small dense systems of the compiled kernels."""
-    perm = np.empty(n, np.int64)
+    elimination with partial pivoting (:func:`_nb_lu`): the small dense systems of the compiled kernels.
+    ``perm`` (int64), ``tmp`` (float64): scratch of at least ``n`` entries."""
     _nb_lu(A, perm, n)
-    rhs = b[:n].copy()
-    _nb_lu_solve(A, perm, rhs, b, n)
+    for i in range(n):
+        tmp[i] = b[i]
+    _nb_lu_solve(A, perm, tmp, b, n)
+
+
+@_jit(inline="always")
+def _cut(buf, o, m):
+    """``buf[o:o + m]`` and the next offset (scratch carved from one buffer)."""
+    return buf[o:o + m], o + m
+
+
+@_jit(inline="always")
+def _view(buf, o, shape):
+    """``buf[o:o + prod(shape)]`` as a C-contiguous array of ``shape`` (a tuple), without ``reshape``:
+    numba's reshape calls a C helper (~50 ns a view, ~5 us for the ~90 views of one interval call),
+    a ``carray`` on the address is free.  The view holds no reference: ``buf`` must outlive it (the
+    packed arenas outlive every call)."""
+    return _carray(_voidptr(buf.ctypes.data + buf.itemsize * o), shape, buf.dtype)
+
+
+@_jit(inline="always")
+def _cut2(buf, o, m1, m2):
+    """``buf[o:o + m1 m2]`` as an (m1, m2) array and the next offset."""
+    if o + m1 * m2 > buf.shape[0]:
+        raise ValueError("scratch buffer too small")
+    return _view(buf, o, (m1, m2)), o + m1 * m2
+
+
+@_jit()
+def _nb_workspace_size(Na, nB, n, ni, Nv):
+    """``(floats, ints)`` of the scratch of :func:`_nb_workspace_at` (in its order)."""
+    nf = 5 * Na * nB + 3 * Na + 2 * n + 5 * Na + ni + Nv * ni + nB + Na * Na + Na + n + 2 * Na + ni + 6 * Na \
+        + nB * nB + nB * Na + max(Na, nB)
+    return nf, Na + max(Na, nB)
+
+
+@_jit()
+def _nb_workspace_at(buf, ibuf, Na, nB, n, ni, Nv):
+    """Scratch arrays of :func:`_nb_env_step` as views of ``buf`` (float64) and ``ibuf`` (int64), of at
+    least :func:`_nb_workspace_size` entries (the compiled interval keeps them in its packed arena, so
+    that a call allocates nothing)."""
+    nf, nint = _nb_workspace_size(Na, nB, n, ni, Nv)
+    if buf.shape[0] < nf or ibuf.shape[0] < nint:
+        raise ValueError("scratch buffer too small for the solver step")
+    o = 0
+    G, o = _cut2(buf, o, Na, nB)
+    Gd, o = _cut2(buf, o, Na, nB)
+    Gdd, o = _cut2(buf, o, Na, nB)
+    Z, o = _cut2(buf, o, Na, nB)
+    W, o = _cut2(buf, o, Na, nB)
+    r, o = _cut(buf, o, Na)
+    rd, o = _cut(buf, o, Na)
+    rdd, o = _cut(buf, o, Na)
+    u, o = _cut(buf, o, n)
+    w, o = _cut(buf, o, n)
+    Gw, o = _cut(buf, o, Na)
+    GuB, o = _cut(buf, o, Na)
+    GdwB, o = _cut(buf, o, Na)
+    za, o = _cut(buf, o, Na)
+    zeta, o = _cut(buf, o, Na)
+    bi, o = _cut(buf, o, ni)
+    yi, o = _cut(buf, o, Nv * ni)
+    y0, o = _cut(buf, o, nB)
+    small, o = _cut2(buf, o, Na, Na)
+    rhs, o = _cut(buf, o, Na)
+    q1, o = _cut(buf, o, n)
+    GxB, o = _cut(buf, o, Na)
+    GdxB, o = _cut(buf, o, Na)
+    back, o = _cut(buf, o, ni)
+    wt, o = _cut2(buf, o, Na, 6)
+    Aeff, o = _cut2(buf, o, nB, nB)
+    ZT, o = _cut2(buf, o, nB, Na)
+    tmp, o = _cut(buf, o, max(Na, nB))
+    node, oi = _cut(ibuf, 0, Na)
+    perm, oi = _cut(ibuf, oi, max(Na, nB))
+    return (G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt,
+            Aeff, ZT, node, perm, tmp)
 
 
 @_jit()
 def _nb_workspace(Na, nB, n, ni, Nv):
-    """Scratch arrays of :func:`_nb_env_step` (allocated once per call of the stepping loops)."""
-    G = np.empty((Na, nB))
-    Gd = np.empty((Na, nB))
-    Gdd = np.empty((Na, nB))
-    Z = np.empty((Na, nB))
-    W = np.empty((Na, nB))
-    r = np.empty(Na)
-    rd = np.empty(Na)
-    rdd = np.empty(Na)
-    u = np.empty(n)
-    w = np.empty(n)
-    Gw = np.empty(Na)
-    GuB = np.empty(Na)
-    GdwB = np.empty(Na)
-    za = np.empty(Na)
-    zeta = np.empty(Na)
-    bi = np.empty(ni)
-    yi = np.empty(Nv * ni)
-    y0 = np.empty(nB)
-    small = np.empty((Na, Na))
-    rhs = np.empty(Na)
-    q1 = np.empty(n)
-    GxB = np.empty(Na)
-    GdxB = np.empty(Na)
-    back = np.empty(ni)
-    wt = np.empty((Na, 6))
-    node = np.empty(Na, np.int64)
-    Aeff = np.empty((nB, nB))
-    ZT = np.empty((nB, Na))
-    return (G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt,
-            Aeff, ZT, node)
+    """Scratch arrays of :func:`_nb_env_step`, newly allocated (:func:`_nb_workspace_at`)."""
+    nf, nint = _nb_workspace_size(Na, nB, n, ni, Nv)
+    return _nb_workspace_at(np.empty(nf), np.empty(nint, np.int64), Na, nB, n, ni, Nv)
 
 
 @_jit()
@@ -151,7 +207,7 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
     n_int = th.shape[0]
     a0, a1, a2, a3, a4, a5 = a[0], a[1], a[2], a[3], a[4], a[5]
     G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt, \
-        Aeff, ZT, node = work
+        Aeff, ZT, node, perm, tmp = work
     v = speed[e]
     k = step_index[e] + 1
     step_index[e] = k  # (read only above; set here so that the truncated copies of profile_env advance too)
@@ -318,7 +374,7 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
                 q1[j] += gj * zt
                 for l in range(nB):
                     Aeff[j, l] += gj * W[ax, l]
-        _nb_gauss_solve(Aeff, q1, nB)
+        _nb_gauss_solve(Aeff, q1, nB, perm, tmp)
     else:
         # track: y0 = T_M uB + T_C wB + Z^T zeta  (T_M uB + T_C wB = A0^{-1} (M_B uB + C_B wB))
         if arrow:  # O(mb mr): arrow-structured M_B, C_B, A0 (Schur complement S on the bridge modes)
@@ -386,7 +442,7 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
                     small[aa, bb] += waj * ZT[j, bb]
         for aa in range(Na):
             small[aa, aa] += 1.0
-        _nb_gauss_solve(small, rhs, Na)
+        _nb_gauss_solve(small, rhs, Na, perm, tmp)
         for j in range(nB):
             q1[j] = y0[j]
         for ax in range(Na):
@@ -534,14 +590,22 @@ OUT_BAD_ACTION = 19
 
 @_jit()
 def _nb_inv(A, out):
-    """``out = A^{-1}`` (small dense ``A``, not modified): one LU factorisation (:func:`_nb_lu`), then
-    the ``n`` unit columns by forward and back substitution (~4/3 n^3 flops)."""
+    """``out = A^{-1}`` (small dense ``A``, not modified): :func:`_nb_inv_at` with new scratch."""
     n = A.shape[0]
-    LU = A.copy()
-    perm = np.empty(n, np.int64)
+    _nb_inv_at(A, out, np.empty((n, n)), np.empty(n, np.int64), np.empty(n), np.empty(n))
+
+
+@_jit()
+def _nb_inv_at(A, out, LU, perm, e, col):
+    """``out = A^{-1}`` (small dense ``A``, not modified): one LU factorisation (:func:`_nb_lu`), then
+    the ``n`` unit columns by forward and back substitution (~4/3 n^3 flops).  ``LU`` (n, n), ``perm``
+    (n, int64), ``e``, ``col`` (n,): scratch."""
+    n = A.shape[0]
+    for i in range(n):
+        e[i] = 0.0
+        for j in range(n):
+            LU[i, j] = A[i, j]
     _nb_lu(LU, perm, n)
-    e = np.zeros(n)
-    col = np.empty(n)
     for j in range(n):
         e[j] = 1.0
         _nb_lu_solve(LU, perm, e, col, n)
@@ -552,10 +616,10 @@ def _nb_inv(A, out):
 
 @_jit()
 def _nb_blocks(e, k, c, B, k0, delta_s, f0, Mi, m_a, a0, a1,
-               Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd, Kv, Cv, Aii, inv):
+               Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd, Kv, Cv, Aii, inv, LU, perm, e1, col):
     """Vehicle blocks of env ``e`` from its ``k``, ``c`` (N/m, N s/m; shape (Nv, n_e)): the
-    formulas of ``BatchedCMSSolver._build_train_blocks``.  ``Kv, Cv`` (n_v, n_v), ``Aii, inv``
-    (n_i, n_i): scratch."""
+    formulas of ``BatchedCMSSolver._build_train_blocks``.  ``Kv, Cv`` (n_v, n_v), ``Aii, inv``, ``LU``
+    (n_i, n_i), ``perm`` (n_i, int64), ``e1``, ``col`` (n_i,): scratch."""
     n_e, n_v = B.shape
     Nv = k.shape[1]
     ni = Kii.shape[2]
@@ -595,7 +659,7 @@ def _nb_blocks(e, k, c, B, k0, delta_s, f0, Mi, m_a, a0, a1,
             for j in range(na):
                 Kaa[e, jv, i, j] = Kv[ni + i, ni + j]
                 Caa[e, jv, i, j] = Cv[ni + i, ni + j]
-        _nb_inv(Aii, inv)
+        _nb_inv_at(Aii, inv, LU, perm, e1, col)
         for i in range(ni):
             for j in range(ni):
                 Aii_inv[e, jv, i, j] = inv[i, j]
@@ -624,35 +688,33 @@ def _scale(u, lo, hi):
     return 1.0 + u * (hi - 1.0) if u >= 0.0 else 1.0 + u * (1.0 - lo)
 
 
-@_jit()
+@_jit(inline="always")
 def _f1(F, L, k):
-    """Entry ``k`` of the packed arena ``F`` (layout ``L``: offset, shape) as a 1-D view."""
+    """Entry ``k`` of the packed arena ``F`` (layout ``L``: offset, shape) as a 1-D view (``_f2`` .. ``_f4``:
+    2-D .. 4-D views, by :func:`_view`)."""
     o = L[k, 0]
     return F[o:o + L[k, 1]]
 
 
-@_jit()
+@_jit(inline="always")
 def _f2(F, L, k):
-    o = L[k, 0]
-    return F[o:o + L[k, 1] * L[k, 2]].reshape((L[k, 1], L[k, 2]))
+    return _view(F, L[k, 0], (L[k, 1], L[k, 2]))
 
 
-@_jit()
+@_jit(inline="always")
 def _f3(F, L, k):
-    o = L[k, 0]
-    return F[o:o + L[k, 1] * L[k, 2] * L[k, 3]].reshape((L[k, 1], L[k, 2], L[k, 3]))
+    return _view(F, L[k, 0], (L[k, 1], L[k, 2], L[k, 3]))
 
 
-@_jit()
+@_jit(inline="always")
 def _f4(F, L, k):
-    o = L[k, 0]
-    return F[o:o + L[k, 1] * L[k, 2] * L[k, 3] * L[k, 4]].reshape((L[k, 1], L[k, 2], L[k, 3], L[k, 4]))
+    return _view(F, L[k, 0], (L[k, 1], L[k, 2], L[k, 3], L[k, 4]))
 
 
 @_jit()
 def interval(active, act, irract, u_now, obs, F, LF, I, LI, S):
     """One control interval of every active env, serially (see :func:`_interval_packed`)."""
-    _interval_packed(0, active.shape[0], active, act, irract, u_now, obs, F, LF, I, LI, S)
+    _interval_packed(0, 0, active.shape[0], active, act, irract, u_now, obs, F, LF, I, LI, S)
 
 
 @_jit(parallel=True)
@@ -660,17 +722,20 @@ def interval_parallel(n_chunks, active, act, irract, u_now, obs, F, LF, I, LI, S
     """:func:`interval` with the envs split into ``n_chunks`` contiguous chunks run on numba's threads
     (every env writes only its own rows; each chunk has its own scratch arrays)."""
     N = active.shape[0]
+    if n_chunks > LF[_SCRATCH, 1]:
+        raise ValueError("n_chunks exceeds the rows of the packed scratch")
     for ch in _prange(n_chunks):
-        _interval_packed(ch * N // n_chunks, (ch + 1) * N // n_chunks, active, act, irract, u_now, obs,
+        _interval_packed(ch, ch * N // n_chunks, (ch + 1) * N // n_chunks, active, act, irract, u_now, obs,
                          F, LF, I, LI, S)
 
 
 @_jit()
-def _interval_packed(e_lo, e_hi, active, act, irract, u_now, obs, F, LF, I, LI, S):
+def _interval_packed(ch, e_lo, e_hi, active, act, irract, u_now, obs, F, LF, I, LI, S):
     """:func:`_interval_range` on the packed arguments (``ttb_env.envs.kernel.PackedArgs``): the
     float64 arrays are entries of ``F`` (layout ``LF``), the int64 ones of ``I`` (``LI``), in the
     order of :data:`PACKED_F` and :data:`PACKED_I`; the scalars are ``S`` (:data:`PACKED_S`).  A
-    call then unboxes 11 arguments instead of ~90 (numba: ~70 ns each)."""
+    call then unboxes 11 arguments instead of ~90 (numba: ~70 ns each).  Chunk ``ch`` works in row
+    ``ch`` of the packed scratch."""
     _interval_range(
         e_lo, e_hi, active, act, int(S[0]), _f1(F, LF, 0), _f1(I, LI, 0), _f1(I, LI, 1), _f1(I, LI, 2),
         _f2(F, LF, 1), _f2(F, LF, 2),
@@ -688,7 +753,8 @@ def _interval_packed(e_lo, e_hi, active, act, irract, u_now, obs, F, LF, I, LI, 
         u_now, _f2(F, LF, 47), _f2(F, LF, 48), _f2(F, LF, 49), _f2(F, LF, 50), _f2(F, LF, 51),
         _f1(F, LF, 52), _f1(F, LF, 53), _f1(F, LF, 54), _f1(F, LF, 55), _f1(F, LF, 56),
         _f1(I, LI, 5), _f1(I, LI, 6), _f1(I, LI, 7), _f1(I, LI, 8), _f3(F, LF, 57), _f3(F, LF, 58),
-        _f3(F, LF, 59), _f4(F, LF, 60), _f3(F, LF, 61), obs, _f2(F, LF, 62))
+        _f3(F, LF, 59), _f4(F, LF, 60), _f3(F, LF, 61), obs, _f2(F, LF, 62), _f2(F, LF, _SCRATCH)[ch],
+        _f2(I, LI, _ISCRATCH)[ch])
 
 
 #: Order of the packed arguments of :func:`_interval_packed` (float64 arrays, int64 arrays, scalars).
@@ -697,9 +763,19 @@ PACKED_F = ("cfg", "rows_b", "sos", "q", "qd", "qdd", "speed", "x0", "t_start", 
             "fa0", "Aii_inv", "R", "RAi", "Wg", "Wgd", "irrC", "irrxb", "irrx0", "irrh", "k", "c", "B", "k0", "c0",
             "delta_s", "f0", "fz", "v_est", "sum_az2", "sum_aw2", "peak_az", "bridge_acc_peak",
             "bridge_disp_peak", "min_contact", "max_stroke", "effort_sum", "rec_az", "rec_deck", "cout", "xout",
-            "dummy3", "out")
-PACKED_I = ("ctrl_idx", "iz", "ip", "step_index", "irrn", "elapsed", "n_clipped", "rec_i", "n_tot")
+            "dummy3", "out", "scratch")
+PACKED_I = ("ctrl_idx", "iz", "ip", "step_index", "irrn", "elapsed", "n_clipped", "rec_i", "n_tot", "iscratch")
+_SCRATCH = PACKED_F.index("scratch")      # (rows >= chunks, floats of _interval_scratch_size)
+_ISCRATCH = PACKED_I.index("iscratch")    # (rows >= chunks, ints of _interval_scratch_size)
 PACKED_S = ("n_sub", "dt", "ramp", "wlo", "whi", "l0", "lb", "hL", "hB", "nL", "nBr", "direct", "arrow")
+
+
+@_jit()
+def _interval_scratch_size(Na, nB, n, ni, Nv, n_v, n_e, n_act):
+    """``(floats, ints)`` of the scratch of :func:`_interval_range`: the solver step's
+    (:func:`_nb_workspace_size`), then the interval's own (in the order carved there)."""
+    nf, nint = _nb_workspace_size(Na, nB, n, ni, Nv)
+    return nf + 6 * Nv + 2 * Nv * n_e + 2 * n_v + n_act + 2 * n_v * n_v + 3 * ni * ni + 2 * ni, nint + ni
 
 
 @_jit()
@@ -715,14 +791,15 @@ def _interval_range(e_lo, e_hi, active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_
              u_now, fz, v_est, sum_az2, sum_aw2, peak_az, bridge_acc_peak, bridge_disp_peak, min_contact,
              max_stroke, effort_sum, elapsed, n_clipped, rec_i, n_tot, rec_az, rec_deck,
              # scratch and outputs
-             cout, xout, dummy3, obs, out):
+             cout, xout, dummy3, obs, out, wsf, wsi):
     """One control interval of the ``active`` envs among ``e_lo <= e < e_hi``.
 
     ``cfg``: float64 array ``[k_lo, k_hi, c_lo, c_hi, stroke_limit, a_ref, w_pitch, w_stroke, w_effort,
     safety_stroke_factor, safety_penalty, weighted, L_pivot, x_end_last, vel_estimates, full_state,
     vel_hp_c, A_SCALE, RATE_SCALE, SPEED_SCALE, VEL_SCALE]``.
     ``out`` (N, len(OUT_FIELDS)) receives :data:`OUT_FIELDS` per active env (flags as 0/1);
-    ``obs`` (N, n_obs) float32 receives the observations (active envs only).
+    ``obs`` (N, n_obs) float32 receives the observations (active envs only).  ``wsf``, ``wsi``: float64
+    and int64 scratch of at least :func:`_interval_scratch_size` entries.
     """
     Nv = k.shape[1]
     n_ctrl = ctrl_idx.shape[0]
@@ -741,19 +818,29 @@ def _interval_range(e_lo, e_hi, active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_
     x_end_last, vel_est_on, full_state, vc = cfg[13], cfg[14] > 0.5, cfg[15] > 0.5, cfg[16]
     A_S, R_S, S_S, V_S = cfg[17], cfg[18], cfg[19], cfg[20]
     a0, a1 = a[0], a[1]
-    sig = np.empty(2 * Nv)
-    wsig = np.empty(2 * Nv)
-    ms = np.empty(2 * Nv)
-    stroke = np.empty((Nv, n_e))
-    rate = np.empty((Nv, n_e))
-    vv = np.empty(n_v)
-    vd = np.empty(n_v)
-    ua = np.empty(act.shape[1])
-    Kv = np.empty((n_v, n_v))
-    Cv = np.empty((n_v, n_v))
-    Aii = np.empty((ni, ni))
-    inv = np.empty((ni, ni))
-    work = _nb_workspace(d.shape[0], nB, n, ni, Nv)
+    # scratch: views of this chunk's rows of the packed arena (a call allocates nothing)
+    Na = d.shape[0]
+    nf, nint = _interval_scratch_size(Na, nB, n, ni, Nv, n_v, n_e, act.shape[1])
+    if wsf.shape[0] < nf or wsi.shape[0] < nint:
+        raise ValueError("scratch buffer too small for the interval")
+    work = _nb_workspace_at(wsf, wsi, Na, nB, n, ni, Nv)
+    o, oi = _nb_workspace_size(Na, nB, n, ni, Nv)
+    sig, o = _cut(wsf, o, 2 * Nv)
+    wsig, o = _cut(wsf, o, 2 * Nv)
+    ms, o = _cut(wsf, o, 2 * Nv)
+    stroke, o = _cut2(wsf, o, Nv, n_e)
+    rate, o = _cut2(wsf, o, Nv, n_e)
+    vv, o = _cut(wsf, o, n_v)
+    vd, o = _cut(wsf, o, n_v)
+    ua, o = _cut(wsf, o, act.shape[1])
+    Kv, o = _cut2(wsf, o, n_v, n_v)
+    Cv, o = _cut2(wsf, o, n_v, n_v)
+    Aii, o = _cut2(wsf, o, ni, ni)
+    inv, o = _cut2(wsf, o, ni, ni)
+    LU, o = _cut2(wsf, o, ni, ni)
+    inv_e, o = _cut(wsf, o, ni)
+    inv_col, o = _cut(wsf, o, ni)
+    inv_perm, oi = _cut(wsi, oi, ni)
     for e in range(e_lo, e_hi):
         if not active[e]:
             continue
@@ -786,7 +873,8 @@ def _interval_range(e_lo, e_hi, active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_
                 c[e, jv, el] = cn
         if changed:
             _nb_blocks(e, k, c, B, k0, delta_s, f0, Mi, m_a, a0, a1,
-                       Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd, Kv, Cv, Aii, inv)
+                       Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd, Kv, Cv, Aii, inv, LU, inv_perm,
+                       inv_e, inv_col)
         # ---- solver steps and per-sample bookkeeping
         for j in range(2 * Nv):
             ms[j] = 0.0

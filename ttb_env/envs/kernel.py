@@ -33,7 +33,8 @@ import math
 
 import numpy as np
 
-from ..kernels import (OUT_BAD_ACTION, OUT_FIELDS, PACKED_F, PACKED_I, PACKED_S, _nb_blocks, _nb_inv,  # noqa: F401
+from ..kernels import (OUT_BAD_ACTION, OUT_FIELDS, PACKED_F, PACKED_I, PACKED_S, _interval_scratch_size,  # noqa: F401
+                       _nb_blocks, _nb_inv,
                        interval, interval_parallel)
 
 #: Alignment of every packed array [elements of 8 bytes]: 64 bytes, a cache line.

@@ -489,6 +489,11 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
                     T_C=s.T_C, direct=s.direct, TR=s.TR, arrow=s.arrow, AR=s.AR, BB=s.BB, RR=s.RR,
                     Mi=s.vehicle.M_i, m_a=s.m_a, B=s.vehicle.B, k0=self._k0, c0=self._c0,
                     delta_s=s.vehicle.delta_s, f0=self._kf0, dummy3=self._kd3)
+        # scratch of the interval, one row per chunk of envs (a call allocates nothing)
+        n_e, n_v = s.vehicle.B.shape
+        nf, nint = kernel._interval_scratch_size(s.Na, s.nB, s.n, s.n_i, s.Nv, n_v, n_e, self.single_action_space.shape[0])
+        rows = max(1, self._n_chunks)
+        spec["scratch"], spec["iscratch"] = np.zeros((rows, nf)), np.zeros((rows, nint), np.int64)
         for name in ("q", "qd", "qdd", "step_index", "speed", "x0", "t_start", "k", "c"):
             spec[name] = (s, name)
         for name in ("Kii", "Kia", "Kaa", "Cii", "Cia", "Caa", "fi0", "fa0", "Aii_inv", "R", "RAi", "Wg", "Wgd"):

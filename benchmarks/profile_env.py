@@ -107,8 +107,47 @@ def solver_sections(s, reps=1000, blocks=10):
     Copies of ``ttb_env/kernels.py`` that return from the step early (before the next section's
     marker) are compiled (not cached) and timed on copies of env 0's state; differences of the
     cumulative times give each section.  Each time is the best of ``blocks`` rounds of ``reps`` steps,
-    the variants interleaved within each round.
+    the variants interleaved within each round.  Caveat: LLVM deletes the code after an early return,
+    and with it work that the kept part only fed; small sections then scatter (see
+    :func:`solver_knockouts`).
     """
+    def upto(marker):
+        def edit(src):
+            if marker is None:
+                return src
+            if src.count(marker) != 1:
+                raise RuntimeError(f"section marker {marker.strip()!r} not found once in ttb_env/kernels.py")
+            return src.replace(marker, "    if True:\n        return\n" + marker, 1)
+        return edit
+
+    cum = _time_variants(s, _kernel_variants([upto(marker) for _, marker in SECTIONS]), reps, blocks)
+    return [(name, t - (cum[k - 1] if k else 0.0)) for k, ((name, _), t) in enumerate(zip(SECTIONS, cum))]
+
+
+#: Knock-outs of ``ttb_env.kernels._nb_env_step`` (``--knockouts``): (name, first line of the code
+#: removed, first line kept after it, stub put in its place).  The scratch is zeroed, so the
+#: variants compute on finite (meaningless) numbers at the same speed as real ones.
+KNOCKOUTS = (
+    ("axle rows: nodes, weights, irregularity", "    for ax in range(Na):\n        x = x0[e] + v * t - d[ax]",
+     "    for ax in range(Na):\n        i = node[ax]",
+     "    for ax in range(Na):\n        node[ax] = (2 * k + 150 * ax) % (n_int - 1)\n"),  # (nodes moving as the axles do)
+    ("axle rows: interpolation", "    for ax in range(Na):\n        i = node[ax]", "    # ---- Newmark predictors", ""),
+    ("sums G w, G u, G' w", "    for ax in range(Na):\n        Gw[ax] = 0.0", "    # ---- vehicle elimination", ""),
+    ("vehicle elimination: blocks", "    for jv in range(Nv):\n        oa = jv * na\n        oi = nB + jv * ni\n        for ka",
+     "        # W rows of this vehicle", "    for jv in range(Nv):\n        oa = jv * na\n"),
+    ("vehicle elimination: W rows", "        # W rows of this vehicle", "    # ---- track solve", ""),
+    ("track: free map (arrow)", "            # b_r = M_rr u_r", "        else:\n            for j in range(nB):", "            pass\n"),
+    ("track: capacitance W Z^T", "        for aa in range(Na):\n            rhs[aa] = 0.0", "        _nb_gauss_solve(small, rhs",
+     "        for aa in range(Na):\n            for bb in range(Na):\n                small[aa, bb] = 1.0 if aa == bb else 0.0\n"),
+    ("track: Na x Na solve", "        _nb_gauss_solve(small, rhs", "        for j in range(nB):\n            q1[j] = y0[j]", ""),
+    ("back-substitution", "    # ---- back-substitution", "    # ---- Newmark update", ""),
+    ("contact kinematics and forces", "    # ---- contact kinematics and forces", "\n\n@_jit()\ndef _nb_env(", ""),
+)
+
+
+def _kernel_variants(edits):
+    """Modules compiled (not cached) from ``ttb_env/kernels.py`` with each source edit of ``edits``
+    (functions ``src -> src``) applied; returns the modules in order."""
     import importlib.util
     import inspect
     import tempfile
@@ -116,33 +155,58 @@ def solver_sections(s, reps=1000, blocks=10):
     import ttb_env.kernels as kernels
 
     src = inspect.getsource(kernels).replace("cache=True", "cache=False")
+    mods = []
+    tmp = tempfile.mkdtemp()
+    for k, edit in enumerate(edits):
+        path = os.path.join(tmp, f"_kernels_variant_{k}.py")
+        with open(path, "w") as f:
+            f.write(edit(src))
+        spec = importlib.util.spec_from_file_location(f"_kernels_variant_{k}", path)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        mods.append(mod)
+    return mods
+
+
+def _time_variants(s, mods, reps, blocks):
+    """Best seconds per solver step of ``_nb_env`` of each module on copies of env 0's state, the
+    variants interleaved within each of ``blocks`` rounds (round 0 compiles)."""
     state = [a.copy() for a in (s.q, s.qd, s.qdd, s.step_index)]
     cf = np.zeros((reps, s.N, s.Na))        # the histories the env's interval asks for, one row per step
     ax = np.zeros((reps, s.N, 2, s.Na))
-    mods = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for k, (_, marker) in enumerate(SECTIONS):
-            v = src if marker is None else src.replace(marker, "    if True:\n        return\n" + marker, 1)
-            if marker is not None and src.count(marker) != 1:
-                raise RuntimeError(f"section marker {marker.strip()!r} not found once in ttb_env/kernels.py")
-            path = os.path.join(tmp, f"_kernels_upto_{k}.py")
-            with open(path, "w") as f:
-                f.write(v)
-            spec = importlib.util.spec_from_file_location(f"_kernels_upto_{k}", path)
-            mod = importlib.util.module_from_spec(spec)
-            spec.loader.exec_module(mod)
-            mods.append(mod)
-        cum = [float("inf")] * len(mods)
-        for b in range(blocks + 1):  # the variants interleaved, so that load drifts hit all alike
-            for k, mod in enumerate(mods):  # (round 0 compiles)
-                s.q[:], s.qd[:], s.qdd[:], s.step_index[:] = (a.copy() for a in state)
-                args = s.kernel_args(reps, contact_out=cf, axle_out=ax)
-                t0 = time.perf_counter()
-                mod._nb_env(0, *args)
-                if b:
-                    cum[k] = min(cum[k], (time.perf_counter() - t0) / reps)
+    best = [float("inf")] * len(mods)
+    for b in range(blocks + 1):
+        for k, mod in enumerate(mods):
+            s.q[:], s.qd[:], s.qdd[:], s.step_index[:] = (a.copy() for a in state)
+            args = s.kernel_args(reps, contact_out=cf, axle_out=ax)
+            t0 = time.perf_counter()
+            mod._nb_env(0, *args)
+            if b:
+                best[k] = min(best[k], (time.perf_counter() - t0) / reps)
     s.q[:], s.qd[:], s.qdd[:], s.step_index[:] = state
-    return [(name, t - (cum[k - 1] if k else 0.0)) for k, ((name, _), t) in enumerate(zip(SECTIONS, cum))]
+    return best
+
+
+def solver_knockouts(s, reps=600, blocks=8):
+    """Microseconds per solver step that each part of the compiled step costs, measured by removing it
+    (:data:`KNOCKOUTS`): ``[(name, saving)]`` and the full step's time.  Unlike the early-return copies
+    of :func:`solver_sections`, whose later code LLVM then deletes (one such copy 'measured' 0.75 us
+    for code that costs nothing), every variant runs the whole rest of the step."""
+    def zeroed(src):
+        return src.replace("np.empty(nf)", "np.zeros(nf)")
+
+    def knock(a, b, stub):
+        def edit(src):
+            src = zeroed(src)
+            if src.count(a) != 1:
+                raise RuntimeError(f"knock-out marker {a.splitlines()[0].strip()!r} not found once in ttb_env/kernels.py")
+            i = src.index(a)
+            return src[:i] + stub + src[src.index(b, i + 1):]
+        return edit
+
+    mods = _kernel_variants([zeroed] + [knock(a, b, stub) for _, a, b, stub in KNOCKOUTS])
+    t = _time_variants(s, mods, reps, blocks)
+    return [(name, t[0] - tk) for (name, *_), tk in zip(KNOCKOUTS, t[1:])], t[0]
 
 
 def flops_per_solver_step(s):
@@ -168,6 +232,8 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=2.0)
     ap.add_argument("--sections", action="store_true",
                     help="also time each section of the compiled solver step (compiles 7 copies, ~2 min)")
+    ap.add_argument("--knockouts", action="store_true",
+                    help="also time each part of the solver step by removing it (compiles 11 copies, ~3 min)")
     a = ap.parse_args(argv)
     import gymnasium as gym
 
@@ -252,6 +318,16 @@ def main(argv=None):
         for name, t in parts:
             print(f"| {name:32s} | {t * us:9.2f} | {t / total:6.1%} |")
         print(f"| {'total':32s} | {total * us:9.2f} | {1:6.0%} |")
+    if a.knockouts:
+        env.reset(seed=2)
+        parts, full = solver_knockouts(s)
+        print("\none solver step by knock-out (us saved when a part is removed, the rest of the step kept; "
+              "best of 8 interleaved rounds of 600 steps):")
+        print(f"| {'part':40s} | {'us / step':>9s} | {'share':>6s} |")
+        print(f"|{'-' * 42}|{'-' * 11}|{'-' * 8}|")
+        for name, t in parts + [("rest (predictors, Z^T zeta, update, ...)", full - sum(t for _, t in parts))]:
+            print(f"| {name:40s} | {t * us:9.2f} | {t / full:6.1%} |")
+        print(f"| {'full step':40s} | {full * us:9.2f} | {1:6.0%} |")
 
 
 if __name__ == "__main__":

@@ -388,6 +388,29 @@ def test_small_inverse_kernel():
         assert np.allclose(out @ A, np.eye(n), atol=1e-12)
 
 
+@needs_numba
+def test_solver_scratch_is_carved_into_disjoint_views():
+    """The compiled step's scratch: views of one buffer that do not overlap and fill it exactly (an
+    overlap would corrupt the step silently); a buffer one entry short is refused."""
+    from ttb_env.kernels import _nb_workspace_at, _nb_workspace_size
+
+    dims = (8, 37, 49, 6, 2)                     # Na, nB, n, ni, Nv of the default env
+    nf, nint = _nb_workspace_size(*dims)
+    buf, ibuf = np.full(nf + 5, np.nan), np.full(nint + 5, -1, np.int64)
+    work = _nb_workspace_at(buf, ibuf, *dims)
+    for k, a in enumerate(work):
+        assert np.shares_memory(a, buf) or np.shares_memory(a, ibuf)
+        a[...] = k + 1
+    for k, a in enumerate(work):
+        assert np.all(a == k + 1), f"scratch array {k} overlaps another"
+    assert np.all(np.isfinite(buf[:nf])) and np.isnan(buf[nf:]).all()
+    assert np.all(ibuf[:nint] > 0) and np.all(ibuf[nint:] == -1)
+    with pytest.raises(ValueError, match="too small"):
+        _nb_workspace_at(np.zeros(nf - 1), ibuf, *dims)
+    with pytest.raises(ValueError, match="too small"):
+        _nb_workspace_at(buf, np.zeros(nint - 1, np.int64), *dims)
+
+
 def test_vector_env_seeding_and_reset_mask():
     vec = TrainTrackBridgeVectorEnv(3, speed_range=(60.0, 90.0))
     single = TrainTrackBridgeEnv(backend="exact", speed_range=(60.0, 90.0))

@@ -112,7 +112,9 @@ def _nb_gauss_solve(A, b, n, perm, tmp):
 
 @_jit(inline="always")
 def _cut(buf, o, m):
-    """``buf[o:o + m]`` and the next offset (scratch carved from one buffer)."""
+    """``buf[o:o + m]`` and the next offset (scratch carved from one buffer; refused past its end)."""
+    if o + m > buf.shape[0]:
+        raise ValueError("scratch buffer too small")
     return buf[o:o + m], o + m
 
 

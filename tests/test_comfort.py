@@ -208,6 +208,24 @@ def test_sperling_spectral_closed_form_for_sine(f0):
     assert sperling_wz(a, fs) == pytest.approx(expected, rel=0.01)
 
 
+def test_sperling_records_as_columns_match_the_closed_form_each():
+    # several records at once (as the environments evaluate every car): each column gives its own
+    # sine's closed form and the value of the column alone; the cached band weights follow fs and n
+    fs, A = 100.0, np.array([0.25, 0.1, 0.0])
+    f0 = np.array([0.8, 3.3, 7.7])
+    t = np.arange(0.0, 100.0, 1.0 / fs)[:, None]
+    a = A * np.sin(2 * np.pi * f0 * t + 0.3)
+    wz = sperling_wz(a, fs)
+    assert wz.shape == (3,)
+    assert wz[:2] == pytest.approx((100.0 * A[:2] * sperling_weight_B(f0[:2])) ** 0.3, rel=0.01)
+    assert wz[2] == 0.0
+    for j in range(3):
+        assert wz[j] == pytest.approx(sperling_wz(a[:, j], fs), rel=1e-13)
+    assert sperling_wz(a[::2, 0], fs / 2) == pytest.approx(wz[0], rel=0.01)  # other n and fs
+    with pytest.raises(ValueError, match="at least 2 samples"):
+        sperling_wz(a[:1], fs)
+
+
 def test_sperling_lateral_and_B():
     assert float(sperling_weight_B(3.0, "lateral")) == pytest.approx(
         1.25 * float(sperling_weight_B(3.0)))

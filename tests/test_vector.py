@@ -162,6 +162,31 @@ def test_reset_by_linear_maps_equals_dense_solves(proto, initial, ramp):
         assert np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
 
 
+def test_spline_table_search_paths_agree(proto):
+    """The irregularity table's interval search: the per-env binary search used for a few envs (resets)
+    and the vectorised guess-and-fix-up used for many give the same intervals, inside and outside the
+    tables, with ``xb[j] <= x < xb[j+1]`` inside."""
+    from ttb_env.physics.irregularity import IrregularityProfile
+
+    env = proto[0]
+    s = BatchedCMSSolver(env.base_scenario, 6, env.track_model)
+    for e in range(6):
+        p = IrregularityProfile.sample("german-low", np.random.default_rng(e), -60.0, 90.0 + 5 * e, n_components=200)
+        s.irr.set(e, p.precompute(dx=0.05 + 0.01 * e), x_range=(-40.0 + e, 70.0 + e))
+    x = np.random.default_rng(9).uniform(-50.0, 85.0, (6, 40))
+    x[:, :3] = s.irr.xb[:, :1] + np.array([-1.0, 0.0, 1e-12])       # at and below the first breakpoint
+    envs = np.arange(6)
+    _, j_many = s.irr.locate(x, envs)
+    j_few = np.vstack([s.irr.locate(x[k:k + 2], envs[k:k + 2])[1] for k in range(0, 6, 2)])
+    assert np.array_equal(j_few, j_many)
+    for e in envs:
+        xb, m = s.irr.xb[e], s.irr.n_int[e]
+        inside = (x[e] >= xb[0]) & (x[e] < xb[m])
+        jj = j_many[e][inside]
+        assert np.all(xb[jj] <= x[e][inside]) and np.all(x[e][inside] < xb[jj + 1])
+        assert np.all(j_many[e][x[e] < xb[0]] == 0) and np.all(j_many[e][x[e] >= xb[m]] == m - 1)
+
+
 def test_batched_rejects_bad_input(proto):
     env = proto[0]
     with pytest.raises(ValueError):

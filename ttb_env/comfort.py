@@ -125,6 +125,7 @@ severe applicable reaction (each band starts at its lower limit), and
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 import warnings
@@ -784,9 +785,10 @@ def sperling_wz(a, fs, direction="vertical", band=(0.5, 30.0)):
 
     Parameters
     ----------
-    a : array_like, shape (n_samples,)
-        Acceleration record [m/s^2] sampled at ``fs`` (at least 2 samples). Its mean is
-        irrelevant (``B(0) = 0`` and the band excludes 0 Hz).
+    a : array_like, shape (n_samples,) or (n_samples, n_records)
+        Acceleration record [m/s^2] sampled at ``fs`` (at least 2 samples), or several records
+        of equal length as columns. Its mean is irrelevant (``B(0) = 0`` and the band excludes
+        0 Hz).
     fs : float
         Sampling rate [Hz], > 0.
     direction : {"vertical", "lateral"}
@@ -795,23 +797,38 @@ def sperling_wz(a, fs, direction="vertical", band=(0.5, 30.0)):
 
     Returns
     -------
-    float
-        Wz (dimensionless); 0 for a record with no content in the band.
+    float or ndarray, shape (n_records,)
+        Wz (dimensionless); 0 for a record with no content in the band. Each column of a 2-D
+        ``a`` gives the same value as the column alone.
     """
-    x = _finite_array("a", a, ndim=1, min_size=2)
+    x = _finite_array("a", a)
+    if x.ndim not in (1, 2) or x.shape[0] < 2:
+        raise ValueError(f"a must be a 1-D or 2-D array of at least 2 samples along axis 0; got shape {x.shape}")
     fs = _positive_fs(fs)
     direction = _direction_name(direction)
     f_lo, f_hi = _band(band)
-    n = x.size
-    X = np.fft.rfft(x)
-    f = np.fft.rfftfreq(n, d=1.0 / fs)
+    rows = np.ascontiguousarray(x.T) if x.ndim == 2 else x[None]   # (n_records, n): one record per row
+    n = rows.shape[1]
+    X = np.fft.rfft(rows, axis=-1)
     power = np.abs(X) ** 2 / n**2          # per bin, two-sided
-    power[1:] *= 2.0                        # one-sided ...
+    power[:, 1:] *= 2.0                     # one-sided ...
     if n % 2 == 0:
-        power[-1] /= 2.0                    # ... except the Nyquist bin
-    in_band = (f >= f_lo) & (f <= f_hi)
-    B = sperling_weight_B(f[in_band], direction)
-    return float((2.0e4 * np.sum(power[in_band] * B**2)) ** 0.15)
+        power[:, -1] /= 2.0                 # ... except the Nyquist bin
+    sel, B2 = _sperling_band(n, fs, direction, f_lo, f_hi)
+    wz = (2.0e4 * np.sum(power[:, sel] * B2, axis=-1)) ** 0.15
+    return float(wz[0]) if x.ndim == 1 else wz
+
+
+@functools.lru_cache(maxsize=64)
+def _sperling_band(n, fs, direction, f_lo, f_hi):
+    """The in-band bins of an ``n``-sample record's ``rfft`` at ``fs`` [Hz] and their ``B(f)^2``
+    (cached: an environment evaluates records of a few lengths over and over)."""
+    f = np.fft.rfftfreq(n, d=1.0 / fs)
+    sel = np.flatnonzero((f >= f_lo) & (f <= f_hi))
+    B2 = sperling_weight_B(f[sel], direction) ** 2
+    sel.setflags(write=False)
+    B2.setflags(write=False)
+    return sel, B2
 
 
 def _band(band):

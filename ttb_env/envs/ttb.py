@@ -526,7 +526,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         }
         if final:
             rec = self._rec_az[: min(self._rec_i, len(self._rec_az))]
-            wz = [comfort.sperling_wz(rec[:, j], self.fs) for j in range(self.Nv)] if len(rec) > 16 else [0.0]
+            wz = comfort.sperling_wz(rec, self.fs) if len(rec) > 16 else [0.0]  # (one value per car)
             info["sperling_wz"] = float(max(wz))
             info["bridge_acc_peak_en1990"] = self._deck_acc_en1990()
             info["en1990_level"] = comfort.en1990_comfort_level(info["body_acc_peak"])

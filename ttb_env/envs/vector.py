@@ -387,7 +387,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         """The last step's extra metrics of sub-env ``i`` (as ``TrainTrackBridgeEnv._info(final=True)``)."""
         nrec = min(self._rec_i[i], self._n_tot[i])
         rec = self._rec_az[i, :nrec]
-        wz = [comfort.sperling_wz(rec[:, j], self.fs) for j in range(self.Nv)] if len(rec) > 16 else [0.0]
+        wz = comfort.sperling_wz(rec, self.fs) if len(rec) > 16 else [0.0]  # (one value per car)
         deck = self._rec_deck[i, :nrec]
         if len(deck) < 8:
             en = float(np.abs(deck).max()) if len(deck) else 0.0

@@ -227,9 +227,15 @@ class _SplineTable:
     def locate(self, x, envs):
         """Interval of each position ``x`` (E, A) of envs ``envs`` (E,): binary-search semantics
         (``xb[j] <= x < xb[j+1]``, the end intervals extended)."""
+        rows = np.broadcast_to(envs[:, None], x.shape)
+        if len(envs) <= 4:  # a few envs (resets): a binary search of each row's breakpoints is cheaper
+            j = np.empty(x.shape, np.intp)
+            for k, e in enumerate(envs):
+                m = int(self.n_int[e])
+                j[k] = np.clip(np.searchsorted(self.xb[e, :m + 1], x[k], side="right") - 1, 0, m - 1)
+            return rows, j
         xf, st, m = self.x_first[envs][:, None], self.step[envs][:, None], self.n_int[envs][:, None]
         j = np.clip(np.floor((x - xf) / st).astype(np.intp), 0, m - 1)
-        rows = np.broadcast_to(envs[:, None], j.shape)
         for _ in range(3):  # exact fix-up against the stored breakpoints (uniform grids: once at most)
             lo = self.xb[rows, j]
             hi = self.xb[rows, j + 1]
@@ -676,16 +682,13 @@ class BatchedCMSSolver:
         bridge = self.scenario.solver.window == "bridge"
         x0 = self.x0[idx]
         canon = np.where((bridge & (x0 < 0))[:, None], -self.d, x0[:, None] - self.d)  # t_start's intent
-        if not np.all(np.abs(x - canon) <= 1e-9):
+        if not (np.all(canon == canon[0]) and np.abs(x - canon).max() <= 1e-9):
             return None
-        lo, hi = self.window
-        edges = (lo, hi, self.table.lo, self.table.hi)
-        if any(np.any((x >= e) != (canon >= e)) or np.any((x <= e) != (canon <= e)) for e in edges):
+        edges = np.array([*self.window, self.table.lo, self.table.hi])
+        xe, ce = x[..., None], canon[..., None]
+        if np.any((xe >= edges) != (ce >= edges)) or np.any((xe <= edges) != (ce <= edges)):
             return None
-        keys = {c.tobytes() for c in canon}
-        if len(keys) != 1:
-            return None
-        key = keys.pop()
+        key = canon[0].tobytes()
         cache = self._maps_cache
         if key not in cache:
             if len(cache) > 16:

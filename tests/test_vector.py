@@ -187,6 +187,26 @@ def test_spline_table_search_paths_agree(proto):
         assert np.all(j_many[e][x[e] < xb[0]] == 0) and np.all(j_many[e][x[e] >= xb[m]] == m - 1)
 
 
+def test_linspace_part_equals_the_slice_of_linspace():
+    from ttb_env.envs.vector import linspace_part
+
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        start = rng.uniform(-100.0, 0.0)
+        stop = start + rng.uniform(1.0, 300.0)
+        num = int(rng.integers(4, 20000))
+        lo, hi = np.sort(rng.uniform(start - 20.0, stop + 20.0, 2))
+        if rng.random() < 0.3:            # exactly on grid points
+            g = np.linspace(start, stop, num)
+            lo, hi = g[rng.integers(0, num)], g[rng.integers(0, num)]
+            lo, hi = min(lo, hi), max(lo, hi)
+        pad = int(rng.integers(0, 60))
+        grid = np.linspace(start, stop, num)
+        j0 = max(0, int(np.searchsorted(grid, lo)) - pad)
+        j1 = min(num - 1, int(np.searchsorted(grid, hi)) + pad)
+        assert np.array_equal(linspace_part(start, stop, num, lo, hi, pad), grid[j0:j1 + 1])
+
+
 def test_batched_rejects_bad_input(proto):
     env = proto[0]
     with pytest.raises(ValueError):

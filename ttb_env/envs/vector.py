@@ -48,6 +48,31 @@ _BASE_KEYS = ("reward_acc", "reward_stroke", "reward_effort", "reward_safety", "
               "min_contact_force", "max_stroke", "control_effort")
 
 
+def linspace_part(start, stop, num, lo, hi, pad=0):
+    """The part of ``np.linspace(start, stop, num)`` from ``pad`` points before its first point
+    ``>= lo`` to ``pad`` points after its first point ``>= hi`` (``np.searchsorted`` positions), equal
+    to it bit for bit but without building the whole grid (``linspace``'s points are ``j * step +
+    start``, the last ``stop``)."""
+    step = (stop - start) / (num - 1)
+
+    def point(j):
+        return stop if j == num - 1 else float(j) * step + start
+
+    def first_at_least(x):  # np.searchsorted(grid, x): the number of points < x
+        k = min(max(int(math.ceil((x - start) / step)), 0), num)
+        while k > 0 and point(k - 1) >= x:
+            k -= 1
+        while k < num and point(k) < x:
+            k += 1
+        return k
+
+    j0, j1 = max(0, first_at_least(lo) - pad), min(num - 1, first_at_least(hi) + pad)
+    y = np.arange(j0, j1 + 1, dtype=float) * step + start
+    if j1 == num - 1 and y.size:
+        y[-1] = stop
+    return y
+
+
 class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
     """``num_envs`` train–track–bridge suspension-control envs stepped in lock step.
 
@@ -201,11 +226,8 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
                                        scale=proto._irr_scale)
         dx = 2.0 * math.pi / float(p.omega.max()) / 40.0  # precompute()'s default spacing
         n = max(int(math.ceil((x_hi - x_lo) / dx)) + 1, 4)
-        grid = np.linspace(x_lo, x_hi, n)
-        lo, hi = self._visit_range(v)
-        j0 = max(0, int(np.searchsorted(grid, lo)) - 48)
-        j1 = min(n - 1, int(np.searchsorted(grid, hi)) + 48)
-        return p.precompute(x_grid=grid[j0:j1 + 1]) if tabulate else (p, grid[j0:j1 + 1])
+        grid = linspace_part(x_lo, x_hi, n, *self._visit_range(v), pad=48)
+        return p.precompute(x_grid=grid) if tabulate else (p, grid)
 
     def _visit_range(self, v):
         """Positions [m] the axles can reach in an episode at speed ``v`` (one env step of margin)."""

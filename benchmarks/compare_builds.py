@@ -1,0 +1,96 @@
+"""Env steps per second of this checkout against an earlier git revision, measured in alternation.
+
+    OPENBLAS_NUM_THREADS=1 python benchmarks/compare_builds.py --base REV [--id ttb_env/TrainTrackBridge-v0] [--rounds 4]
+
+On a shared machine whose speed drifts by tens of per cent within minutes, two builds measured
+minutes apart cannot be compared; measured in alternation (a run of this checkout, a run of
+``REV``, again, ...) both see the same drift.  Each run is a fresh process that imports ``ttb_env``
+from its tree (``PYTHONPATH``) and times whole episodes of the default (compiled) single env with
+random actions, resets included, as in training: the best of 8 runs of 0.4 s (the figure least
+disturbed by load).  ``REV`` is checked out into a temporary git worktree (removed at the end); a
+first untimed round compiles both builds' kernels.  Prints each round and the median ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+
+
+def child(env_id: str, runs: int = 8, seconds: float = 0.4) -> float:
+    """Best seconds per ``env.step`` over ``runs`` runs of whole episodes (this process's ``ttb_env``)."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    import gymnasium as gym
+    import numpy as np
+
+    import ttb_env  # noqa: F401
+
+    env = gym.make(env_id)
+    acts = np.random.default_rng(0).uniform(-1, 1, (256,) + env.action_space.shape)
+
+    def run(duration):
+        n, t0 = 0, time.perf_counter()
+        env.reset(seed=0)
+        while True:
+            _, _, term, trunc, _ = env.step(acts[n % 256])
+            n += 1
+            if term or trunc:
+                env.reset()
+                if time.perf_counter() - t0 > duration:
+                    return (time.perf_counter() - t0) / n
+
+    run(0.5)
+    return min(run(seconds) for _ in range(runs))
+
+
+def _measure(tree: str, env_id: str) -> float:
+    env = dict(os.environ, PYTHONPATH=tree, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    out = subprocess.run([sys.executable, os.path.join(HERE, "compare_builds.py"), "--child", "--id", env_id],
+                         cwd=tree, env=env, capture_output=True, text=True, check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--base", help="git revision to compare against (e.g. a commit hash)")
+    ap.add_argument("--id", default="ttb_env/TrainTrackBridge-v0")
+    ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a.child:
+        print(child(a.id))
+        return
+    if not a.base:
+        ap.error("--base REV is required")
+    if a.rounds < 1:
+        ap.error(f"--rounds = {a.rounds} is invalid: valid range is >= 1")
+    tmp = tempfile.mkdtemp(prefix="ttb_base_")
+    wt = os.path.join(tmp, "tree")
+    subprocess.run(["git", "worktree", "add", "--detach", wt, a.base], cwd=ROOT, check=True, capture_output=True)
+    try:
+        _measure(ROOT, a.id), _measure(wt, a.id)  # compiles both builds' kernels (numba caches)
+        ratios = []
+        print(f"{a.id}: us per env step (whole episodes, resets included; best of 8 runs of 0.4 s)")
+        print(f"| round | this checkout | {a.base[:12]:>12s} | base / this |")
+        print("|-------|---------------|--------------|-------------|")
+        for r in range(a.rounds):
+            t_new, t_base = _measure(ROOT, a.id), _measure(wt, a.id)
+            ratios.append(t_base / t_new)
+            print(f"| {r + 1:5d} | {t_new * 1e6:13.1f} | {t_base * 1e6:12.1f} | {t_base / t_new:11.2f} |")
+        ratios.sort()
+        med = ratios[len(ratios) // 2] if len(ratios) % 2 else 0.5 * sum(ratios[len(ratios) // 2 - 1:len(ratios) // 2 + 1])
+        print(f"median speed-up of this checkout over {a.base[:12]}: x{med:.2f}; load average "
+              f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    finally:
+        subprocess.run(["git", "worktree", "remove", "--force", wt], cwd=ROOT, capture_output=True)
+
+
+if __name__ == "__main__":
+    main()

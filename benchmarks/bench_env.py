@@ -3,7 +3,10 @@
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_env.py [--duration 2] [--ids ID ...] [--json out.json]
 
 Every figure is env steps per second (all sub-envs together) with uniformly random
-actions, autoresets included, measured for ``--duration`` seconds after a warm-up, and
+actions, autoresets included, measured for ``--duration`` seconds after a warm-up (the batched
+env: after every sub-env has ended its first episode, so that the measured window has the
+steady share of resets; all sub-envs start together, and at N = 1024 the first episode ends
+only after ~100 steps of ~40 ms), and
 given as a ratio to the plain baseline measured in the same run: the single env with
 ``backend="exact"`` (analytic shapes, ``CMSSolver``, numpy bookkeeping).  The machine may be
 shared: compare ratios, not absolute figures, across runs.  Memory per env is what
@@ -75,6 +78,20 @@ def _random_vec_step(venv, n, shape):
     return step
 
 
+def steady_state(venv, n, shape, max_steps=5000):
+    """Step the vector env ``venv`` (``n`` sub-envs, gymnasium API) with random actions until every
+    sub-env has ended at least one episode (at most ``max_steps`` steps); returns the steps taken.
+    Afterwards the episodes are spread over their phases and resets happen at their steady rate."""
+    rng = np.random.default_rng(1)
+    ended = np.zeros(n, bool)
+    for k in range(max_steps):
+        _, _, term, trunc, _ = venv.step(rng.uniform(-1, 1, shape).astype(np.float32))
+        ended |= np.asarray(term) | np.asarray(trunc)
+        if ended.all():
+            return k + 1
+    return max_steps
+
+
 def bench_sb3(env_id, n, kind, duration):
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
@@ -110,7 +127,9 @@ def bench_batched(env_id, n, duration, backend="auto", fused=True, parallel=Fals
     t_reset = time.perf_counter() - t0
     mem = tracemalloc.get_traced_memory()[0] / 2**20 / n  # includes the shared tables, spread over n
     tracemalloc.stop()
-    rate = _timed(_random_vec_step(venv, n, (n,) + venv.single_action_space.shape), duration)
+    shape = (n,) + venv.single_action_space.shape
+    steady_state(venv, n, shape)
+    rate = _timed(_random_vec_step(venv, n, shape), duration)
     kind = venv.solver.backend + (", fused" if fused and venv.solver.backend == "numba" else "") \
         + (f", {venv._n_chunks} chunks" if parallel and getattr(venv, "_n_chunks", 1) > 1 else "")
     out = dict(rate=rate, mem_mb_per_env=mem, build_reset_s=t_reset, backend=kind)

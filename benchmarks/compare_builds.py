@@ -1,13 +1,15 @@
 """Env steps per second of this checkout against an earlier git revision, measured in alternation.
 
-    OPENBLAS_NUM_THREADS=1 python benchmarks/compare_builds.py --base REV [--id ttb_env/TrainTrackBridge-v0] [--rounds 4]
+    OPENBLAS_NUM_THREADS=1 python benchmarks/compare_builds.py --base REV [--id ttb_env/TrainTrackBridge-v0] [--rounds 4] [--num-envs N]
 
 On a shared machine whose speed drifts by tens of per cent within minutes, two builds measured
 minutes apart cannot be compared; measured in alternation (a run of this checkout, a run of
 ``REV``, again, ...) both see the same drift.  Each run is a fresh process that imports ``ttb_env``
 from its tree (``PYTHONPATH``) and times whole episodes of the default (compiled) single env with
-random actions, resets included, as in training: the best of 8 runs of 0.4 s (the figure least
-disturbed by load).  ``REV`` is checked out into a temporary git worktree (removed at the end); a
+random actions, resets included, as in training (``--num-envs N``: the batched vector env of ``N``
+sub-envs, ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``, its time per env
+step once every sub-env has ended its first episode): the best of 8 runs of 0.4 s (the figure
+least disturbed by load).  ``REV`` is checked out into a temporary git worktree (removed at the end); a
 first untimed round compiles both builds' kernels.  Prints each round and the median ratio.
 """
 
@@ -24,35 +26,53 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 
 
-def child(env_id: str, runs: int = 8, seconds: float = 0.4) -> float:
-    """Best seconds per ``env.step`` over ``runs`` runs of whole episodes (this process's ``ttb_env``)."""
+def child(env_id: str, num_envs: int = 0, runs: int = 8, seconds: float = 0.4) -> float:
+    """Best seconds per env step over ``runs`` runs of whole episodes (this process's ``ttb_env``;
+    ``num_envs`` > 0: the batched vector env, seconds per env step of all its sub-envs together)."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     import gymnasium as gym
     import numpy as np
 
     import ttb_env  # noqa: F401
 
-    env = gym.make(env_id)
-    acts = np.random.default_rng(0).uniform(-1, 1, (256,) + env.action_space.shape)
+    if num_envs:
+        env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+        acts = np.random.default_rng(0).uniform(-1, 1, (16,) + env.action_space.shape)
 
-    def run(duration):
-        n, t0 = 0, time.perf_counter()
-        env.reset(seed=0)
-        while True:
-            _, _, term, trunc, _ = env.step(acts[n % 256])
-            n += 1
-            if term or trunc:
-                env.reset()
-                if time.perf_counter() - t0 > duration:
-                    return (time.perf_counter() - t0) / n
+        from bench_env import steady_state  # (this checkout's benchmarks/, on sys.path as the script's folder)
+
+        env.reset(seed=0)  # once, then past every sub-env's first episode: resets at their steady rate
+        steady_state(env, num_envs, env.action_space.shape)
+
+        def run(duration):
+            n, t0 = 0, time.perf_counter()
+            while time.perf_counter() - t0 < duration or n < 2:
+                env.step(acts[n % 16])
+                n += 1
+            return (time.perf_counter() - t0) / (n * num_envs)
+    else:
+        env = gym.make(env_id)
+        acts = np.random.default_rng(0).uniform(-1, 1, (256,) + env.action_space.shape)
+
+        def run(duration):
+            n, t0 = 0, time.perf_counter()
+            env.reset(seed=0)
+            while True:
+                _, _, term, trunc, _ = env.step(acts[n % 256])
+                n += 1
+                if term or trunc:
+                    env.reset()
+                    if time.perf_counter() - t0 > duration:
+                        return (time.perf_counter() - t0) / n
 
     run(0.5)
     return min(run(seconds) for _ in range(runs))
 
 
-def _measure(tree: str, env_id: str) -> float:
+def _measure(tree: str, env_id: str, num_envs: int) -> float:
     env = dict(os.environ, PYTHONPATH=tree, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
-    out = subprocess.run([sys.executable, os.path.join(HERE, "compare_builds.py"), "--child", "--id", env_id],
+    out = subprocess.run([sys.executable, os.path.join(HERE, "compare_builds.py"), "--child", "--id", env_id,
+                          "--num-envs", str(num_envs)],
                          cwd=tree, env=env, capture_output=True, text=True, check=True)
     return float(out.stdout.strip().splitlines()[-1])
 
@@ -62,26 +82,30 @@ def main(argv=None):
     ap.add_argument("--base", help="git revision to compare against (e.g. a commit hash)")
     ap.add_argument("--id", default="ttb_env/TrainTrackBridge-v0")
     ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--num-envs", type=int, default=0, help="time the batched vector env of N sub-envs (default: one env)")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.child:
-        print(child(a.id))
+        print(child(a.id, a.num_envs))
         return
     if not a.base:
         ap.error("--base REV is required")
     if a.rounds < 1:
         ap.error(f"--rounds = {a.rounds} is invalid: valid range is >= 1")
+    if a.num_envs < 0:
+        ap.error(f"--num-envs = {a.num_envs} is invalid: valid range is >= 0 (0: one env)")
     tmp = tempfile.mkdtemp(prefix="ttb_base_")
     wt = os.path.join(tmp, "tree")
     subprocess.run(["git", "worktree", "add", "--detach", wt, a.base], cwd=ROOT, check=True, capture_output=True)
     try:
-        _measure(ROOT, a.id), _measure(wt, a.id)  # compiles both builds' kernels (numba caches)
+        _measure(ROOT, a.id, a.num_envs), _measure(wt, a.id, a.num_envs)  # compiles both builds' kernels
         ratios = []
-        print(f"{a.id}: us per env step (whole episodes, resets included; best of 8 runs of 0.4 s)")
+        what = f"batched, N = {a.num_envs}" if a.num_envs else "one env"
+        print(f"{a.id} ({what}): us per env step (whole episodes, resets included; best of 8 runs of 0.4 s)")
         print(f"| round | this checkout | {a.base[:12]:>12s} | base / this |")
         print("|-------|---------------|--------------|-------------|")
         for r in range(a.rounds):
-            t_new, t_base = _measure(ROOT, a.id), _measure(wt, a.id)
+            t_new, t_base = _measure(ROOT, a.id, a.num_envs), _measure(wt, a.id, a.num_envs)
             ratios.append(t_base / t_new)
             print(f"| {r + 1:5d} | {t_new * 1e6:13.1f} | {t_base * 1e6:12.1f} | {t_base / t_new:11.2f} |")
         ratios.sort()

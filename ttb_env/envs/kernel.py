@@ -19,8 +19,10 @@ its overhead, so :func:`interval` does all of it in one compiled loop per env:
 Arguments are packed (:class:`PackedArgs`): numba unboxes every array argument on each call
 (~70 ns), which for the ~90 arrays of one interval cost more than the interval's own
 bookkeeping, so the float64 arrays live in one arena, the int64 ones in another, the scalars in
-a third, and the kernel takes views of them; the few remaining arrays (bool, float32) are passed
-as they are.
+a third, and the kernel takes views of them (``carray`` views on the arena's address: numba's
+``reshape`` would cost ~50 ns a view); the few remaining arrays (bool, float32) are passed as they
+are.  The arenas also hold the scratch of the interval and of the solver step, one row per chunk of
+envs, so that a call allocates nothing.
 
 Only available with numba; the numpy path stays the reference (tested equal).  The compiled
 functions themselves live in :mod:`ttb_env.kernels` with the solver's (numba's cache checks only

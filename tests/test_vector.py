@@ -207,6 +207,23 @@ def test_linspace_part_equals_the_slice_of_linspace():
         assert np.array_equal(linspace_part(start, stop, num, lo, hi, pad), grid[j0:j1 + 1])
 
 
+def test_base_suspension_restores_the_built_blocks(proto):
+    """Setting the base ``k0, c0`` again (what every reset does, by a shortcut that copies the base
+    blocks) gives the blocks a build from those values gives."""
+    env = proto[0]
+    s = BatchedCMSSolver(env.base_scenario, 3, env.track_model)
+    veh = s.vehicle
+    s.set_suspension(k=1.3 * veh.k0, c=0.7 * veh.c0, idx=[0, 2])
+    changed = {name: b.copy() for name, b in s._blocks.items()}
+    s.set_suspension(k=veh.k0.copy(), c=veh.c0.copy(), idx=[2])
+    fresh = BatchedCMSSolver(env.base_scenario, 3, env.track_model)
+    for name, b in s._blocks.items():
+        assert np.array_equal(b[2], fresh._blocks[name][2]) and np.array_equal(b[1], fresh._blocks[name][1])
+        assert np.array_equal(b[0], changed[name][0])
+        assert not np.array_equal(changed[name][2], fresh._blocks[name][2]) or name in ("Mii",)
+    assert np.array_equal(s.k[2], np.broadcast_to(veh.k0, s.k[2].shape)) and np.array_equal(s.c[2], fresh.c[2])
+
+
 def test_batched_rejects_bad_input(proto):
     env = proto[0]
     with pytest.raises(ValueError):

@@ -495,6 +495,13 @@ class BatchedCMSSolver:
         """Set ``k`` [N/m] and/or ``c`` [N s/m] of envs ``idx`` (default all); each broadcast to
         ``(len(idx), Nv, n_e)``.  Takes effect from the next step."""
         idx = np.arange(self.N) if idx is None else np.atleast_1d(np.asarray(idx, np.intp))
+        veh = self.vehicle
+        if (k is not None and c is not None and np.shape(k) == veh.k0.shape and np.shape(c) == veh.c0.shape
+                and np.array_equal(k, veh.k0) and np.array_equal(c, veh.c0)):
+            self.k[idx], self.c[idx] = veh.k0, veh.c0  # the base suspension (every reset): its blocks
+            for name, b in self._base_blocks.items():
+                self._blocks[name][idx] = b
+            return
         shape = (len(idx), self.Nv, self.vehicle.n_e)
         for name, val in (("k", k), ("c", c)):
             if val is None:

@@ -145,6 +145,9 @@ KNOCKOUTS = (
 )
 
 
+_VARIANT_DIRS = []  # temporary folders of the kernel variants, removed at exit
+
+
 def _kernel_variants(edits):
     """Modules compiled (not cached) from ``ttb_env/kernels.py`` with each source edit of ``edits``
     (functions ``src -> src``) applied; returns the modules in order."""
@@ -156,7 +159,9 @@ def _kernel_variants(edits):
 
     src = inspect.getsource(kernels).replace("cache=True", "cache=False")
     mods = []
-    tmp = tempfile.mkdtemp()
+    holder = tempfile.TemporaryDirectory()  # kept until exit (the kernels compile at their first call)
+    _VARIANT_DIRS.append(holder)
+    tmp = holder.name
     for k, edit in enumerate(edits):
         path = os.path.join(tmp, f"_kernels_variant_{k}.py")
         with open(path, "w") as f:

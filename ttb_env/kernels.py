@@ -147,10 +147,7 @@ def _nb_workspace_size(Na, nB, n, ni, Nv):
 def _nb_workspace_at(buf, ibuf, Na, nB, n, ni, Nv):
     """Scratch arrays of :func:`_nb_env_step` as views of ``buf`` (float64) and ``ibuf`` (int64), of at
     least :func:`_nb_workspace_size` entries (the compiled interval keeps them in its packed arena, so
-    that a call allocates nothing)."""
-    nf, nint = _nb_workspace_size(Na, nB, n, ni, Nv)
-    if buf.shape[0] < nf or ibuf.shape[0] < nint:
-        raise ValueError("scratch buffer too small for the solver step")
+    that a call allocates nothing); every cut refuses to pass the end of its buffer."""
     o = 0
     G, o = _cut2(buf, o, Na, nB)
     Gd, o = _cut2(buf, o, Na, nB)
@@ -822,9 +819,6 @@ def _interval_range(e_lo, e_hi, active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_
     a0, a1 = a[0], a[1]
     # scratch: views of this chunk's rows of the packed arena (a call allocates nothing)
     Na = d.shape[0]
-    nf, nint = _interval_scratch_size(Na, nB, n, ni, Nv, n_v, n_e, act.shape[1])
-    if wsf.shape[0] < nf or wsi.shape[0] < nint:
-        raise ValueError("scratch buffer too small for the interval")
     work = _nb_workspace_at(wsf, wsi, Na, nB, n, ni, Nv)
     o, oi = _nb_workspace_size(Na, nB, n, ni, Nv)
     sig, o = _cut(wsf, o, 2 * Nv)

@@ -453,8 +453,7 @@ class BatchedCMSSolver:
         veh, ni = self.vehicle, self.n_i
         base = getattr(self, "_base_blocks", None)
         if base is not None and self._on_base_suspension(idx):
-            for name, b in base.items():  # the base suspension: its blocks, built once
-                self._blocks[name][idx] = b
+            self._use_base_blocks(idx)
             return
         a0, a1 = self._a[:2]
         B = veh.B
@@ -485,6 +484,11 @@ class BatchedCMSSolver:
                           ("RAi", RAi), ("Wg", Wg), ("Wgd", Wgd)):
             blk[name][idx] = val
 
+    def _use_base_blocks(self, idx):
+        """The blocks of envs ``idx`` from the base suspension's, built once (their ``k, c`` must be ``k0, c0``)."""
+        for name, b in self._base_blocks.items():
+            self._blocks[name][idx] = b
+
     def _on_base_suspension(self, idx):
         """Whether every env of ``idx`` has the vehicle's base ``k0, c0`` on every element."""
         veh = self.vehicle
@@ -498,9 +502,8 @@ class BatchedCMSSolver:
         veh = self.vehicle
         if (k is not None and c is not None and np.shape(k) == veh.k0.shape and np.shape(c) == veh.c0.shape
                 and np.array_equal(k, veh.k0) and np.array_equal(c, veh.c0)):
-            self.k[idx], self.c[idx] = veh.k0, veh.c0  # the base suspension (every reset): its blocks
-            for name, b in self._base_blocks.items():
-                self._blocks[name][idx] = b
+            self.k[idx], self.c[idx] = veh.k0, veh.c0  # the base suspension (every reset)
+            self._use_base_blocks(idx)
             return
         shape = (len(idx), self.Nv, self.vehicle.n_e)
         for name, val in (("k", k), ("c", c)):

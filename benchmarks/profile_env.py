@@ -131,7 +131,7 @@ KNOCKOUTS = (
     ("axle rows: nodes, weights, irregularity", "    for ax in range(Na):\n        x = x0[e] + v * t - d[ax]",
      "    for ax in range(Na):\n        i = node[ax]",
      "    for ax in range(Na):\n        node[ax] = (2 * k + 150 * ax) % (n_int - 1)\n"),  # (nodes moving as the axles do)
-    ("axle rows: interpolation", "    for ax in range(Na):\n        i = node[ax]", "    # ---- Newmark predictors", ""),
+    ("axle rows: interpolation", "    for ax in range(Na):\n        i = node[ax]", "\n\n@_jit()\ndef _nb_env_step(", ""),
     ("sums G w, G u, G' w", "    for ax in range(Na):\n        Gw[ax] = 0.0", "    # ---- vehicle elimination", ""),
     ("vehicle elimination: blocks", "    for jv in range(Nv):\n        oa = jv * na\n        oi = nB + jv * ni\n        for ka",
      "        # W rows of this vehicle", "    for jv in range(Nv):\n        oa = jv * na\n"),

@@ -356,6 +356,76 @@ def test_compiled_env_equals_exact_env(env_id, kwargs):
 
 
 @needs_numba
+def test_compiled_episode_start_equals_the_numpy_bookkeeping():
+    """The compiled start of an episode (``kernels.interval_start``: env state zeroed, contact forces by the
+    direct products, first sample of the filter, records and peaks, observation) leaves the state the
+    numpy bookkeeping of the reset leaves, for all sub-envs and for a partial reset after stepping."""
+    kw = dict(irregularity="fra-3", full_state=True, velocity_estimates=True)
+    fused, ref = TrainTrackBridgeVectorEnv(3, **kw), TrainTrackBridgeVectorEnv(3, fused=False, **kw)
+    names = ("_obs", "_v_est", "_sum_az2", "_sum_aw2", "_peak_az", "_bridge_acc_peak", "_bridge_disp_peak",
+             "_min_contact", "_rec_i", "_elapsed", "_n_clipped", "_u", "_max_stroke", "_effort_sum")
+
+    def check(envs):
+        for name in names:
+            a, b = getattr(fused, name)[envs], getattr(ref, name)[envs]
+            assert a.shape == b.shape and np.allclose(a, b, rtol=1e-10, atol=1e-12 * np.abs(b).max()), name
+        nc = 2 * fused.Nv  # filter states: (state, N nc), the columns of sub-env e are e nc ... e nc + nc - 1
+        cols = (np.arange(3)[envs][:, None] * nc + np.arange(nc)).ravel()
+        a, b = fused._fz[:, cols], ref._fz[:, cols]
+        assert np.allclose(a, b, rtol=1e-10, atol=1e-12 * np.abs(b).max())
+        assert np.allclose(fused._rec_az[envs, 0], ref._rec_az[envs, 0], rtol=1e-10, atol=0)
+        assert np.allclose(fused._rec_deck[envs, 0], ref._rec_deck[envs, 0], rtol=1e-10, atol=1e-16)
+
+    for env in (fused, ref):
+        env.reset(seed=4)
+    check(slice(None))
+    assert np.all(np.isfinite(fused._min_contact)) and np.all(fused._min_contact > 0) and np.any(fused._fz != 0)
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        a = rng.uniform(-1, 1, (3,) + fused.single_action_space.shape)
+        for env in (fused, ref):
+            env.step(a)
+    mask = np.array([True, False, True])
+    for env in (fused, ref):
+        env.reset(seed=9, options={"reset_mask": mask})
+    check(mask)
+    assert fused._elapsed[1] == 5 and fused._rec_i[1] == 26  # the other sub-env untouched
+
+
+def test_packed_args_see_every_rebound_reference():
+    """``PackedArgs.valid`` notices when any referenced attribute or dict item (one key or several per
+    owner) is no longer its arena view, and when a pass-through array stops being C-contiguous."""
+    from types import SimpleNamespace
+
+    from ttb_env.envs.kernel import PACKED_F, PACKED_I, PACKED_S, PackedArgs
+
+    obj = SimpleNamespace(q=np.ones((2, 3)), qd=np.zeros((2, 3)), obs=np.zeros((2, 4), np.float32))
+    blk = {"Kii": np.ones((2, 2)), "Kia": np.full(3, 2.0)}
+    single = {"step_index": np.arange(2)}
+    spec = {n: np.zeros(2) for n in PACKED_F} | {n: np.zeros(2, np.int64) for n in PACKED_I}
+    spec |= {n: 1.0 for n in PACKED_S} | {"irract": np.ones(2, bool), "u_now": np.zeros((2, 2), np.float32)}
+    spec |= {"q": (obj, "q"), "qd": (obj, "qd"), "obs": (obj, "obs"), "Kii": (blk, "Kii"), "Kia": (blk, "Kia"),
+             "step_index": (single, "step_index")}
+    kp = PackedArgs(spec)
+    assert kp.valid() and np.shares_memory(obj.q, kp.F) and np.shares_memory(single["step_index"], kp.I)
+    assert np.array_equal(obj.q, np.ones((2, 3))) and np.array_equal(blk["Kia"], np.full(3, 2.0))
+    obj.q[0, 0] = 5.0  # writes through the view: still valid
+    assert kp.valid() and kp.F[kp.LF[PACKED_F.index("q"), 0]] == 5.0
+    for owner, key in ((obj, "qd"), (blk, "Kii"), (blk, "Kia"), (single, "step_index")):
+        kp = PackedArgs(spec)
+        view = owner[key] if isinstance(owner, dict) else getattr(owner, key)
+        rebound = view.copy()
+        if isinstance(owner, dict):
+            owner[key] = rebound
+        else:
+            setattr(owner, key, rebound)
+        assert not kp.valid(), key
+    kp = PackedArgs(spec)
+    obj.obs = np.zeros((4, 2), np.float32).T  # the pass-through observation, no longer C-contiguous
+    assert not kp.valid()
+
+
+@needs_numba
 def test_compiled_env_input_checks_and_pickling():
     import pickle
 

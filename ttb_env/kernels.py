@@ -191,27 +191,17 @@ def _nb_workspace(Na, nB, n, ni, Nv):
 
 
 @_jit()
-def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
-                 D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
-                 Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
-                 irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x):
-    """Step ``s`` (index into the history outputs) of env ``e``: one Newmark step, the
-    algorithm of ``BatchedCMSSolver._step_numpy`` for one env; ``work`` from :func:`_nb_workspace`."""
+def _nb_rows(e, k, speed, x0, t_start, d, dt, ramp, wlo, whi, D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, want_z,
+             irrC, irrxb, irrn, irrx0, irrh, irract, G, Gd, Gdd, Z, r, rd, rdd, wt, node):
+    """Axle rows of env ``e`` at its step ``k``: ``G = S(x_a)``, ``Gd = v S'``, ``Gdd = v^2 S''`` (Na, nB)
+    by quintic Hermite interpolation of the shape table ``D`` (zero outside the window), ``Z = (A0^{-1}
+    S^T)^T`` from ``Zn`` if ``want_z``, and the irregularity ``r, rd, rdd`` [m, m/s, m/s^2] under the
+    axles from its spline (with the fade-in factor); ``wt`` (Na, 6), ``node`` (Na,) scratch."""
     nB = D.shape[2]
     Na = d.shape[0]
-    Nv = Kii.shape[1]
-    ni = Kii.shape[2]
-    na = Kaa.shape[2]
-    n = q.shape[1]
     n_int = th.shape[0]
-    a0, a1, a2, a3, a4, a5 = a[0], a[1], a[2], a[3], a[4], a[5]
-    G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt, \
-        Aeff, ZT, node, perm, tmp = work
     v = speed[e]
-    k = step_index[e] + 1
-    step_index[e] = k  # (read only above; set here so that the truncated copies of profile_env advance too)
     t = t_start[e] + dt * k
-    # ---- axle rows by quintic Hermite interpolation, irregularity by its spline
     s0 = s1 = sg = 0.0
     if ramp > 0.0 and irract[e]:  # fade-in factor sin^2 of the irregularity and its time derivatives
         tt = t - t_start[e]
@@ -293,10 +283,33 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
             G[ax, j] = g0
             Gd[ax, j] = v * g1
             Gdd[ax, j] = vv * g2
-        if not direct:
+        if want_z:
             for j in range(nB):
                 Z[ax, j] = w0 * Zn[i, 0, j] + w1 * Zn[i, 1, j] + w2 * Zn[i, 2, j] + \
                     w3 * Zn[i + 1, 0, j] + w4 * Zn[i + 1, 1, j] + w5 * Zn[i + 1, 2, j]
+
+
+@_jit()
+def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
+                 D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
+                 Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
+                 irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x):
+    """Step ``s`` (index into the history outputs) of env ``e``: one Newmark step, the
+    algorithm of ``BatchedCMSSolver._step_numpy`` for one env; ``work`` from :func:`_nb_workspace`."""
+    nB = D.shape[2]
+    Na = d.shape[0]
+    Nv = Kii.shape[1]
+    ni = Kii.shape[2]
+    na = Kaa.shape[2]
+    n = q.shape[1]
+    a0, a1, a2, a3, a4, a5 = a[0], a[1], a[2], a[3], a[4], a[5]
+    G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt, \
+        Aeff, ZT, node, perm, tmp = work
+    k = step_index[e] + 1
+    step_index[e] = k  # (read only above; set here so that the truncated copies of profile_env advance too)
+    # ---- axle rows by quintic Hermite interpolation, irregularity by its spline
+    _nb_rows(e, k, speed, x0, t_start, d, dt, ramp, wlo, whi, D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, not direct,
+             irrC, irrxb, irrn, irrx0, irrh, irract, G, Gd, Gdd, Z, r, rd, rdd, wt, node)
     # ---- Newmark predictors
     for j in range(n):
         u[j] = a0 * q[e, j] + a2 * qd[e, j] + a3 * qdd[e, j]
@@ -713,7 +726,15 @@ def _f4(F, L, k):
 @_jit()
 def interval(active, act, irract, u_now, obs, F, LF, I, LI, S):
     """One control interval of every active env, serially (see :func:`_interval_packed`)."""
-    _interval_packed(0, 0, active.shape[0], active, act, irract, u_now, obs, F, LF, I, LI, S)
+    _interval_packed(0, 0, active.shape[0], active, act, False, irract, u_now, obs, F, LF, I, LI, S)
+
+
+@_jit()
+def interval_start(active, act, irract, u_now, obs, F, LF, I, LI, S):
+    """The start of an episode of every ``active`` env, whose solver state its reset has just set: env
+    state zeroed, the first sample's bookkeeping (contact forces, ``Wk`` filter, records, peaks) and the
+    observation, by the interval's own code (``act`` is not read; see :func:`_interval_range`)."""
+    _interval_packed(0, 0, active.shape[0], active, act, True, irract, u_now, obs, F, LF, I, LI, S)
 
 
 @_jit(parallel=True)
@@ -724,19 +745,19 @@ def interval_parallel(n_chunks, active, act, irract, u_now, obs, F, LF, I, LI, S
     if n_chunks > LF[_SCRATCH, 1]:
         raise ValueError("n_chunks exceeds the rows of the packed scratch")
     for ch in _prange(n_chunks):
-        _interval_packed(ch, ch * N // n_chunks, (ch + 1) * N // n_chunks, active, act, irract, u_now, obs,
-                         F, LF, I, LI, S)
+        _interval_packed(ch, ch * N // n_chunks, (ch + 1) * N // n_chunks, active, act, False, irract, u_now,
+                         obs, F, LF, I, LI, S)
 
 
 @_jit()
-def _interval_packed(ch, e_lo, e_hi, active, act, irract, u_now, obs, F, LF, I, LI, S):
+def _interval_packed(ch, e_lo, e_hi, active, act, start, irract, u_now, obs, F, LF, I, LI, S):
     """:func:`_interval_range` on the packed arguments (``ttb_env.envs.kernel.PackedArgs``): the
     float64 arrays are entries of ``F`` (layout ``LF``), the int64 ones of ``I`` (``LI``), in the
     order of :data:`PACKED_F` and :data:`PACKED_I`; the scalars are ``S`` (:data:`PACKED_S`).  A
     call then unboxes 11 arguments instead of ~90 (numba: ~70 ns each).  Chunk ``ch`` works in row
     ``ch`` of the packed scratch."""
     _interval_range(
-        e_lo, e_hi, active, act, int(S[0]), _f1(F, LF, 0), _f1(I, LI, 0), _f1(I, LI, 1), _f1(I, LI, 2),
+        e_lo, e_hi, active, act, start, int(S[0]), _f1(F, LF, 0), _f1(I, LI, 0), _f1(I, LI, 1), _f1(I, LI, 2),
         _f2(F, LF, 1), _f2(F, LF, 2),
         _f2(F, LF, 3), _f2(F, LF, 4), _f2(F, LF, 5), _f1(I, LI, 3), _f1(F, LF, 6), _f1(F, LF, 7), _f1(F, LF, 8),
         _f1(F, LF, 9), S[1], _f1(F, LF, 10), S[2], S[3], S[4],
@@ -754,6 +775,191 @@ def _interval_packed(ch, e_lo, e_hi, active, act, irract, u_now, obs, F, LF, I, 
         _f1(I, LI, 5), _f1(I, LI, 6), _f1(I, LI, 7), _f1(I, LI, 8), _f3(F, LF, 57), _f3(F, LF, 58),
         _f3(F, LF, 59), _f4(F, LF, 60), _f3(F, LF, 61), obs, _f2(F, LF, 62), _f2(F, LF, _SCRATCH)[ch],
         _f2(I, LI, _ISCRATCH)[ch])
+
+
+@_jit()
+def _nb_start(e, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, ramp, wlo, whi, D, Zn, tx, th,
+              l0, lb, hL, hB, nL, nBr, m_a, Kia, Kaa, Cia, Caa, fa0, irrC, irrxb, irrn, irrx0, irrh, irract,
+              u_now, fz, v_est, sum_az2, sum_aw2, peak_az, bridge_acc_peak, bridge_disp_peak, min_contact,
+              max_stroke, effort_sum, elapsed, n_clipped, rec_i, cout, xout):
+    """Start of env ``e``'s episode after the solver's reset: its env state zeroed (commands, ``Wk`` filter,
+    velocity estimates, counters, sums, peaks; smallest contact force ``inf``), and the axle state
+    ``v_a = G q_B + r``, ``v_a' = G' q_B + G q_B' + r'`` into ``xout[0, e]`` and the contact forces of
+    Eq. (21) into ``cout[0, e]`` at its current step, by the direct products (``BatchedCMSSolver.contact_forces``)."""
+    Na = d.shape[0]
+    nB = D.shape[2]
+    Nv = Kaa.shape[1]
+    na = Kaa.shape[2]
+    ni = Kia.shape[2]
+    G, Gd, Gdd, Z, r, rd, rdd, wt, node = work[0], work[1], work[2], work[3], work[5], work[6], work[7], work[24], \
+        work[27]
+    for i in range(u_now.shape[1]):
+        u_now[e, i] = 0.0
+    for j in range(v_est.shape[1]):
+        v_est[e, j] = 0.0
+        col = e * v_est.shape[1] + j
+        for i in range(fz.shape[0]):
+            fz[i, col] = 0.0
+    for jv in range(Nv):
+        sum_az2[e, jv] = 0.0
+        sum_aw2[e, jv] = 0.0
+        peak_az[e, jv] = 0.0
+    bridge_acc_peak[e] = 0.0
+    bridge_disp_peak[e] = 0.0
+    min_contact[e] = np.inf
+    max_stroke[e] = 0.0
+    effort_sum[e] = 0.0
+    elapsed[e] = 0
+    n_clipped[e] = 0
+    rec_i[e] = 0
+    _nb_rows(e, step_index[e], speed, x0, t_start, d, dt, ramp, wlo, whi, D, Zn, tx, th, l0, lb, hL, hB, nL, nBr,
+             False, irrC, irrxb, irrn, irrx0, irrh, irract, G, Gd, Gdd, Z, r, rd, rdd, wt, node)
+    for ax in range(Na):
+        va = r[ax]
+        vad = rd[ax]
+        vadd = rdd[ax]
+        for j in range(nB):
+            va += G[ax, j] * q[e, j]
+            vad += Gd[ax, j] * q[e, j] + G[ax, j] * qd[e, j]
+            vadd += Gdd[ax, j] * q[e, j] + 2.0 * Gd[ax, j] * qd[e, j] + G[ax, j] * qdd[e, j]
+        xout[0, e, 0, ax] = va
+        xout[0, e, 1, ax] = vad
+        wt[ax, 0] = vadd  # (wt as scratch)
+    for jv in range(Nv):
+        oa = jv * na
+        oi = nB + jv * ni
+        for ka in range(na):
+            acc = fa0[e, jv, ka] - m_a[ka] * wt[oa + ka, 0]
+            for ki in range(ni):
+                acc -= Cia[e, jv, ki, ka] * qd[e, oi + ki] + Kia[e, jv, ki, ka] * q[e, oi + ki]
+            for kb in range(na):
+                acc -= Caa[e, jv, ka, kb] * xout[0, e, 1, oa + kb] + Kaa[e, jv, ka, kb] * xout[0, e, 0, oa + kb]
+            cout[0, e, oa + ka] = acc
+
+
+@_jit()
+def _nb_sample(e, q, qdd, dt, L, vc, weighted, iz, ip, sos, rows_b, fz, v_est, sum_az2, sum_aw2, peak_az,
+               bridge_acc_peak, bridge_disp_peak, min_contact, rec_i, n_tot, rec_az, rec_deck, cout, sig, wsig, ms):
+    """The single env's per-sample bookkeeping of env ``e`` after a solver step (or at the start): body
+    signals ``sig = [a_z; L theta'']`` of every car, their leaky-integrated velocity estimates, the ISO
+    2631 ``Wk`` filter (DF2T per section, state layout of ``WeightingFilter._M``) into ``wsig``, the
+    records, sums and peaks, deck acceleration and displacement, the smallest contact force (from
+    ``cout[0, e]``); ``ms`` accumulates the squared (weighted or not) signals."""
+    Nv = iz.shape[0]
+    n_sec = sos.shape[0]
+    mb = rows_b.shape[1]
+    for jv in range(Nv):
+        sig[jv] = qdd[e, iz[jv]]
+        sig[Nv + jv] = qdd[e, ip[jv]] * L
+    for j in range(2 * Nv):
+        v_est[e, j] += dt * (sig[j] - vc * v_est[e, j])
+        x = sig[j]          # Wk cascade, DF2T per section (state layout of WeightingFilter._M)
+        col = e * 2 * Nv + j
+        for sc in range(n_sec):
+            y = sos[sc, 0] * x + fz[2 * sc, col]
+            fz[2 * sc, col] = sos[sc, 1] * x - sos[sc, 4] * y + fz[2 * sc + 1, col]
+            fz[2 * sc + 1, col] = sos[sc, 2] * x - sos[sc, 5] * y
+            x = y
+        fz[2 * n_sec, col] = x
+        wsig[j] = x
+        if weighted:
+            ms[j] += wsig[j] * wsig[j]
+        else:
+            ms[j] += sig[j] * sig[j]
+    ri = rec_i[e]
+    keep = ri < n_tot[e] and ri < rec_az.shape[1]
+    for jv in range(Nv):
+        az = sig[jv]
+        if keep:
+            rec_az[e, ri, jv] = az
+        sum_az2[e, jv] += az * az
+        sum_aw2[e, jv] += wsig[jv] * wsig[jv]
+        if abs(az) > peak_az[e, jv]:
+            peak_az[e, jv] = abs(az)
+    acc_max = 0.0
+    for p in range(rows_b.shape[0]):
+        dk = 0.0
+        for j in range(mb):
+            dk += rows_b[p, j] * qdd[e, j]
+        if keep:
+            rec_deck[e, ri, p] = dk
+        if abs(dk) > acc_max:
+            acc_max = abs(dk)
+    rec_i[e] = ri + 1
+    disp = 0.0
+    for j in range(mb):
+        disp += rows_b[1, j] * q[e, j]
+    if acc_max > bridge_acc_peak[e]:
+        bridge_acc_peak[e] = acc_max
+    if abs(disp) > bridge_disp_peak[e]:
+        bridge_disp_peak[e] = abs(disp)
+    for ax in range(cout.shape[2]):
+        if cout[0, e, ax] < min_contact[e]:
+            min_contact[e] = cout[0, e, ax]
+
+
+@_jit()
+def _nb_strokes(e, q, qd, xout, B, delta_s, nB, ni, na, stroke, rate, vv, vd):
+    """Dynamic stroke ``Delta - Delta_s`` [m] and stroke rate [m/s] of every suspension element of env ``e``
+    into ``stroke, rate`` (Nv, n_e), from the vehicle DOFs and the axle state ``xout[0, e]``; ``vv, vd``
+    (n_v,) scratch."""
+    Nv = stroke.shape[0]
+    n_e, n_v = B.shape
+    for jv in range(Nv):
+        oi = nB + jv * ni
+        for i in range(ni):
+            vv[i] = q[e, oi + i]
+            vd[i] = qd[e, oi + i]
+        for i in range(na):
+            vv[ni + i] = xout[0, e, 0, jv * na + i]
+            vd[ni + i] = xout[0, e, 1, jv * na + i]
+        for el in range(n_e):
+            s1 = 0.0
+            s2 = 0.0
+            for i in range(n_v):
+                s1 += B[el, i] * vv[i]
+                s2 += B[el, i] * vd[i]
+            stroke[jv, el] = s1 - delta_s[el]
+            rate[jv, el] = s2
+
+
+@_jit()
+def _nb_observe(e, q, qd, qdd, speed, x0, t_start, step_index, d, dt, cfg, ctrl_idx, iz, ip, stroke, rate,
+                u_now, v_est, obs):
+    """The observation of env ``e`` (as ``TrainTrackBridgeEnv._obs``) into ``obs[e]`` (float32), from its
+    state, the strokes and rates of :func:`_nb_strokes` and its last commands ``u_now[e]``."""
+    Nv = iz.shape[0]
+    n_ctrl = ctrl_idx.shape[0]
+    m = Nv * n_ctrl
+    n = q.shape[1]
+    stroke_limit, L, x_end_last = cfg[4], cfg[12], cfg[13]
+    vel_est_on, full_state = cfg[14] > 0.5, cfg[15] > 0.5
+    A_S, R_S, S_S, V_S = cfg[17], cfg[18], cfg[19], cfg[20]
+    x_last = x0[e] + speed[e] * (t_start[e] + dt * step_index[e]) - d[d.shape[0] - 1]
+    o = 0
+    for jv in range(Nv):
+        obs[e, o] = qdd[e, iz[jv]] / A_S
+        obs[e, o + 1] = qdd[e, ip[jv]] * L / A_S
+        o += 2
+        for ic in range(n_ctrl):
+            obs[e, o + ic] = stroke[jv, ctrl_idx[ic]] / stroke_limit
+            obs[e, o + n_ctrl + ic] = rate[jv, ctrl_idx[ic]] / R_S
+            obs[e, o + 2 * n_ctrl + ic] = u_now[e, jv * n_ctrl + ic]
+            obs[e, o + 3 * n_ctrl + ic] = u_now[e, m + jv * n_ctrl + ic]
+        o += 4 * n_ctrl
+    x_first = x0[e] - d[d.shape[0] - 1]
+    frac = (x_last - x_first) / (x_end_last - x_first)
+    obs[e, o] = min(max(frac, 0.0), 1.0)
+    obs[e, o + 1] = speed[e] / S_S
+    o += 2
+    if vel_est_on:
+        for j in range(2 * Nv):
+            obs[e, o + j] = v_est[e, j] / V_S
+        o += 2 * Nv
+    if full_state:
+        for j in range(n):
+            obs[e, o + j] = q[e, j]
+            obs[e, o + n + j] = qd[e, j]
 
 
 #: Order of the packed arguments of :func:`_interval_packed` (float64 arrays, int64 arrays, scalars).
@@ -778,7 +984,7 @@ def _interval_scratch_size(Na, nB, n, ni, Nv, n_v, n_e, n_act):
 
 
 @_jit()
-def _interval_range(e_lo, e_hi, active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_b, sos,
+def _interval_range(e_lo, e_hi, active, act, start, n_sub, cfg, ctrl_idx, iz, ip, rows_b, sos,
              # solver state and constants (as BatchedCMSSolver._step_numba passes them)
              q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
              D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
@@ -791,7 +997,8 @@ def _interval_range(e_lo, e_hi, active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_
              max_stroke, effort_sum, elapsed, n_clipped, rec_i, n_tot, rec_az, rec_deck,
              # scratch and outputs
              cout, xout, dummy3, obs, out, wsf, wsi):
-    """One control interval of the ``active`` envs among ``e_lo <= e < e_hi``.
+    """One control interval of the ``active`` envs among ``e_lo <= e < e_hi`` (``start``: instead, the start
+    of their episodes, see :func:`interval_start`).
 
     ``cfg``: float64 array ``[k_lo, k_hi, c_lo, c_hi, stroke_limit, a_ref, w_pitch, w_stroke, w_effort,
     safety_stroke_factor, safety_penalty, weighted, L_pivot, x_end_last, vel_estimates, full_state,
@@ -806,16 +1013,13 @@ def _interval_range(e_lo, e_hi, active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_
     n_v = B.shape[1]
     ni = Kii.shape[2]
     nB = D.shape[2]
-    mb = rows_b.shape[1]
     na = Kaa.shape[2]
     n = q.shape[1]
-    n_sec = sos.shape[0]
     m = Nv * n_ctrl
     k_lo, k_hi, c_lo, c_hi = cfg[0], cfg[1], cfg[2], cfg[3]
     stroke_limit, a_ref, w_pitch, w_stroke, w_effort = cfg[4], cfg[5], cfg[6], cfg[7], cfg[8]
     s_factor, s_penalty, weighted, L = cfg[9], cfg[10], cfg[11] > 0.5, cfg[12]
-    x_end_last, vel_est_on, full_state, vc = cfg[13], cfg[14] > 0.5, cfg[15] > 0.5, cfg[16]
-    A_S, R_S, S_S, V_S = cfg[17], cfg[18], cfg[19], cfg[20]
+    x_end_last, vc = cfg[13], cfg[16]
     a0, a1 = a[0], a[1]
     # scratch: views of this chunk's rows of the packed arena (a call allocates nothing)
     Na = d.shape[0]
@@ -839,6 +1043,18 @@ def _interval_range(e_lo, e_hi, active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_
     inv_perm, oi = _cut(wsi, oi, ni)
     for e in range(e_lo, e_hi):
         if not active[e]:
+            continue
+        if start:  # ---- first sample of an episode (state set by the solver's reset): no commands, no steps
+            _nb_start(e, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, ramp, wlo, whi, D, Zn, tx, th,
+                      l0, lb, hL, hB, nL, nBr, m_a, Kia, Kaa, Cia, Caa, fa0, irrC, irrxb, irrn, irrx0, irrh, irract,
+                      u_now, fz, v_est, sum_az2, sum_aw2, peak_az, bridge_acc_peak, bridge_disp_peak, min_contact,
+                      max_stroke, effort_sum, elapsed, n_clipped, rec_i, cout, xout)
+            _nb_sample(e, q, qdd, dt, L, vc, weighted, iz, ip, sos, rows_b, fz, v_est, sum_az2, sum_aw2, peak_az,
+                       bridge_acc_peak, bridge_disp_peak, min_contact, rec_i, n_tot, rec_az, rec_deck, cout,
+                       sig, wsig, ms)
+            _nb_strokes(e, q, qd, xout, B, delta_s, nB, ni, na, stroke, rate, vv, vd)
+            _nb_observe(e, q, qd, qdd, speed, x0, t_start, step_index, d, dt, cfg, ctrl_idx, iz, ip, stroke, rate,
+                        u_now, v_est, obs)
             continue
         # ---- commands -> suspension settings (a non-finite command: flag it, leave the env as it is)
         bad = False
@@ -881,54 +1097,9 @@ def _interval_range(e_lo, e_hi, active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_
                          Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
                          irrC, irrxb, irrn, irrx0, irrh, irract, cout, True, dummy3, False, dummy3, False,
                          xout, True)
-            for jv in range(Nv):
-                sig[jv] = qdd[e, iz[jv]]
-                sig[Nv + jv] = qdd[e, ip[jv]] * L
-            for j in range(2 * Nv):
-                v_est[e, j] += dt * (sig[j] - vc * v_est[e, j])
-                x = sig[j]          # Wk cascade, DF2T per section (state layout of WeightingFilter._M)
-                col = e * 2 * Nv + j
-                for sc in range(n_sec):
-                    y = sos[sc, 0] * x + fz[2 * sc, col]
-                    fz[2 * sc, col] = sos[sc, 1] * x - sos[sc, 4] * y + fz[2 * sc + 1, col]
-                    fz[2 * sc + 1, col] = sos[sc, 2] * x - sos[sc, 5] * y
-                    x = y
-                fz[2 * n_sec, col] = x
-                wsig[j] = x
-                if weighted:
-                    ms[j] += wsig[j] * wsig[j]
-                else:
-                    ms[j] += sig[j] * sig[j]
-            ri = rec_i[e]
-            keep = ri < n_tot[e] and ri < rec_az.shape[1]
-            for jv in range(Nv):
-                az = sig[jv]
-                if keep:
-                    rec_az[e, ri, jv] = az
-                sum_az2[e, jv] += az * az
-                sum_aw2[e, jv] += wsig[jv] * wsig[jv]
-                if abs(az) > peak_az[e, jv]:
-                    peak_az[e, jv] = abs(az)
-            acc_max = 0.0
-            for p in range(rows_b.shape[0]):
-                dk = 0.0
-                for j in range(mb):
-                    dk += rows_b[p, j] * qdd[e, j]
-                if keep:
-                    rec_deck[e, ri, p] = dk
-                if abs(dk) > acc_max:
-                    acc_max = abs(dk)
-            rec_i[e] = ri + 1
-            disp = 0.0
-            for j in range(mb):
-                disp += rows_b[1, j] * q[e, j]
-            if acc_max > bridge_acc_peak[e]:
-                bridge_acc_peak[e] = acc_max
-            if abs(disp) > bridge_disp_peak[e]:
-                bridge_disp_peak[e] = abs(disp)
-            for ax in range(cout.shape[2]):
-                if cout[0, e, ax] < min_contact[e]:
-                    min_contact[e] = cout[0, e, ax]
+            _nb_sample(e, q, qdd, dt, L, vc, weighted, iz, ip, sos, rows_b, fz, v_est, sum_az2, sum_aw2, peak_az,
+                       bridge_acc_peak, bridge_disp_peak, min_contact, rec_i, n_tot, rec_az, rec_deck, cout,
+                       sig, wsig, ms)
             for j in range(n):
                 if not np.isfinite(q[e, j]):
                     safe = False
@@ -943,22 +1114,8 @@ def _interval_range(e_lo, e_hi, active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_
         r_stroke = 0.0
         mx = 0.0
         over = False
+        _nb_strokes(e, q, qd, xout, B, delta_s, nB, ni, na, stroke, rate, vv, vd)
         for jv in range(Nv):
-            oi = nB + jv * ni
-            for i in range(ni):
-                vv[i] = q[e, oi + i]
-                vd[i] = qd[e, oi + i]
-            for i in range(na):
-                vv[ni + i] = xout[0, e, 0, jv * na + i]
-                vd[ni + i] = xout[0, e, 1, jv * na + i]
-            for el in range(n_e):
-                s1 = 0.0
-                s2 = 0.0
-                for i in range(n_v):
-                    s1 += B[el, i] * vv[i]
-                    s2 += B[el, i] * vd[i]
-                stroke[jv, el] = s1 - delta_s[el]
-                rate[jv, el] = s2
             for ic in range(n_ctrl):
                 st = stroke[jv, ctrl_idx[ic]]
                 scl = st / stroke_limit
@@ -1020,27 +1177,5 @@ def _interval_range(e_lo, e_hi, active, act, n_sub, cfg, ctrl_idx, iz, ip, rows_
             for i in range(obs.shape[1]):
                 obs[e, i] = 0.0
             continue
-        o = 0
-        for jv in range(Nv):
-            obs[e, o] = qdd[e, iz[jv]] / A_S
-            obs[e, o + 1] = qdd[e, ip[jv]] * L / A_S
-            o += 2
-            for ic in range(n_ctrl):
-                obs[e, o + ic] = stroke[jv, ctrl_idx[ic]] / stroke_limit
-                obs[e, o + n_ctrl + ic] = rate[jv, ctrl_idx[ic]] / R_S
-                obs[e, o + 2 * n_ctrl + ic] = u_now[e, jv * n_ctrl + ic]
-                obs[e, o + 3 * n_ctrl + ic] = u_now[e, m + jv * n_ctrl + ic]
-            o += 4 * n_ctrl
-        x_first = x0[e] - d[d.shape[0] - 1]
-        frac = (x_last - x_first) / (x_end_last - x_first)
-        obs[e, o] = min(max(frac, 0.0), 1.0)
-        obs[e, o + 1] = speed[e] / S_S
-        o += 2
-        if vel_est_on:
-            for j in range(2 * Nv):
-                obs[e, o + j] = v_est[e, j] / V_S
-            o += 2 * Nv
-        if full_state:
-            for j in range(n):
-                obs[e, o + j] = q[e, j]
-                obs[e, o + n + j] = qd[e, j]
+        _nb_observe(e, q, qd, qdd, speed, x0, t_start, step_index, d, dt, cfg, ctrl_idx, iz, ip, stroke, rate,
+                    u_now, v_est, obs)

@@ -32,12 +32,13 @@ the file a function is defined in, so every kernel that calls another must share
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 
 from ..kernels import (OUT_BAD_ACTION, OUT_FIELDS, PACKED_F, PACKED_I, PACKED_S, _interval_scratch_size,  # noqa: F401
                        _nb_blocks, _nb_inv,
-                       interval, interval_parallel)
+                       interval, interval_parallel, interval_start)
 
 #: Alignment of every packed array [elements of 8 bytes]: 64 bytes, a cache line.
 _ALIGN = 8
@@ -78,6 +79,7 @@ class PackedArgs:
 
     def __init__(self, spec: dict):
         self._views = []   # (owner, key, view) of the referenced arrays
+        self._checks = None  # their look-ups grouped by owner (built by valid())
         arenas = []
         for names, dtype in ((PACKED_F, np.float64), (PACKED_I, np.int64)):
             vals = [self._get(spec[n]) for n in names]
@@ -129,8 +131,17 @@ class PackedArgs:
 
     def valid(self) -> bool:
         """Whether every referenced attribute still is its arena view (and the pass-through arrays C-contiguous)."""
-        for owner, key, view in self._views:
-            if self._get((owner, key)) is not view:
+        if self._checks is None:  # one attrgetter / itemgetter per owner: the look-ups in C (~1 us, not ~13)
+            groups = {}
+            for owner, key, view in self._views:
+                groups.setdefault(id(owner), (owner, [], []))
+                groups[id(owner)][1].append(key)
+                groups[id(owner)][2].append(view)
+            self._checks = [(owner, (operator.itemgetter if isinstance(owner, dict) else operator.attrgetter)(*keys),
+                             len(keys) == 1, views) for owner, keys, views in groups.values()]
+        for owner, get, single, views in self._checks:
+            got = get(owner)
+            if not all(map(operator.is_, (got,) if single else got, views)):
                 return False
         return all(self._get(r).flags.c_contiguous for r in self._extra)
 

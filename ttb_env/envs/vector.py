@@ -167,6 +167,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
             self._ka = np.array(s._a)
             self._kf0 = vm.loads(vm.k0)
             self._kout = np.zeros((N, len(kernel.OUT_FIELDS)))
+            self._kact0 = np.zeros((N, n_act))  # (the act argument of the start, not read)
             self._kargs = None
             self._kp, self._kp_checked = None, False
             n_threads = kernel.num_threads() if parallel else 1
@@ -269,6 +270,12 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
             grow = lambda a: np.concatenate([a, np.zeros((a.shape[0], need - a.shape[1], a.shape[2]))], axis=1)  # noqa: E731
             self._rec_az, self._rec_deck = grow(self._rec_az), grow(self._rec_deck)
             self._n_rec = need
+        self._kp_checked = False  # the reset may rebind arrays: check the packed arguments again
+        if s.backend == "numba" and self.fused:  # the rest compiled: the interval's own code, start mode
+            mask = np.zeros(self.num_envs, bool)
+            mask[idx] = True
+            kernel.interval_start(mask, self._kact0, *self._packed_args())
+            return
         self._u[idx] = 0.0
         cols = (idx[:, None] * 2 * self.Nv + np.arange(2 * self.Nv)).ravel()
         self._fz[:, cols] = 0.0
@@ -276,7 +283,6 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
                     self._bridge_acc_peak, self._bridge_disp_peak, self._max_stroke, self._effort_sum):
             arr[idx] = 0
         self._min_contact[idx] = math.inf
-        self._kp_checked = False  # the reset may rebind arrays: check the packed arguments again
         mask = np.zeros(self.num_envs, bool)
         mask[idx] = True
         cf = np.full((self.num_envs, s.Na), np.inf)
@@ -479,12 +485,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
     def _interval(self, a, active):
         """Run the compiled interval on validated float64 actions ``a`` (N, n_act); returns the
         kernel's ``out`` array (N, len(OUT_FIELDS)).  Observations land in ``self._obs``."""
-        kp = self._kp
-        if kp is None or not self._kp_checked:
-            if kp is None or not kp.valid():  # a reset may rebind arrays (grown tables): pack again
-                kp = self._kp = kernel.PackedArgs(self._kernel_spec())
-            self._kp_checked = True
-            self._kargs = kp.args()
+        self._packed_args()
         # C-contiguous always: numba would otherwise run a non-contiguous ("A" layout) specialisation
         # compiled earlier in the process, whose summation order differs at round-off level, and the
         # results would depend on the call history (not reproducible across processes)
@@ -498,6 +499,17 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
             kernel.interval(active, a, *self._kargs)
         self.solver._rows_cache = None
         return self._kout
+
+    def _packed_args(self):
+        """The compiled interval's arguments after ``active, act`` (:meth:`PackedArgs.args`), packed again
+        where a reset rebound an array (a grown table)."""
+        kp = self._kp
+        if kp is None or not self._kp_checked:
+            if kp is None or not kp.valid():
+                kp = self._kp = kernel.PackedArgs(self._kernel_spec())
+            self._kp_checked = True
+            self._kargs = kp.args()
+        return self._kargs
 
     def _kernel_spec(self):
         """The arguments of :func:`~ttb_env.envs.kernel.interval` by name (:class:`~ttb_env.envs.kernel.PackedArgs`):

@@ -392,6 +392,23 @@ def test_compiled_episode_start_equals_the_numpy_bookkeeping():
     assert fused._elapsed[1] == 5 and fused._rec_i[1] == 26  # the other sub-env untouched
 
 
+@needs_numba
+def test_compiled_en1990_filter_peak_equals_sosfilt():
+    """``kernels._nb_sos_absmax`` (the end-of-episode EN 1990 deck filter) gives ``max |sosfilt(sos, x)|``
+    over all columns, for Butterworth low-passes of several orders and cut-offs and random records."""
+    from scipy.signal import butter, sosfilt
+
+    from ttb_env.kernels import _nb_sos_absmax
+
+    rng = np.random.default_rng(5)
+    for order, fc in ((2, 20.0), (4, 30.0), (6, 80.0)):
+        sos = butter(order, fc, fs=500.0, output="sos")
+        for n, m in ((8, 1), (300, 3), (1001, 2)):
+            x = rng.standard_normal((n, m)) * rng.uniform(0.01, 10.0)
+            ref = float(np.abs(sosfilt(sos, x, axis=0)).max())
+            assert abs(_nb_sos_absmax(sos, x) - ref) <= 1e-14 * ref
+
+
 def test_packed_args_see_every_rebound_reference():
     """``PackedArgs.valid`` notices when any referenced attribute or dict item (one key or several per
     owner) is no longer its arena view, and when a pass-through array stops being C-contiguous."""

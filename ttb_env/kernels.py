@@ -32,8 +32,9 @@ FASTMATH = {"contract"}
 try:  # pragma: no cover - exercised when numba is installed
     import numba as _numba
 
-    def _jit(parallel=False, inline="never"):
-        return _numba.njit(cache=True, fastmath=FASTMATH, parallel=parallel, nogil=True, inline=inline)
+    def _jit(parallel=False, inline="never", contract=True):
+        return _numba.njit(cache=True, fastmath=FASTMATH if contract else False, parallel=parallel, nogil=True,
+                           inline=inline)
 
     _prange = _numba.prange
 
@@ -48,7 +49,7 @@ try:  # pragma: no cover - exercised when numba is installed
 except Exception:  # pragma: no cover
     _numba = None
 
-    def _jit(parallel=False, inline="never"):
+    def _jit(parallel=False, inline="never", contract=True):
         return lambda f: f
 
     _prange = range
@@ -587,6 +588,28 @@ def _nb_solve_141(b, n_exact, gamma):
     for i in range(n - 2, -1, -1):
         x[i] = delta[i] - (g[i] if i < k else gamma) * x[i + 1]
     return x
+
+
+@_jit(contract=False)
+def _nb_sos_absmax(sos, x):
+    """``max |y|`` of ``y = scipy.signal.sosfilt(sos, x, axis=0)`` (zero initial state): the cascade of
+    second-order sections (``a0 = 1``) in direct form II transposed over each column of ``x`` (n, m), with
+    scipy's operations in scipy's order and no fused multiply-adds (the same numbers as ``sosfilt``)."""
+    n_sec = sos.shape[0]
+    z = np.zeros((n_sec, 2))
+    peak = 0.0
+    for col in range(x.shape[1]):
+        z[:, :] = 0.0
+        for i in range(x.shape[0]):
+            xc = x[i, col]
+            for s in range(n_sec):
+                xn = sos[s, 0] * xc + z[s, 0]
+                z[s, 0] = sos[s, 1] * xc - sos[s, 4] * xn + z[s, 1]
+                z[s, 1] = sos[s, 2] * xc - sos[s, 5] * xn
+                xc = xn
+            if abs(xc) > peak:
+                peak = abs(xc)
+    return peak
 
 
 # --------------------------------------------------------------------------- environment interval

@@ -37,7 +37,7 @@ import operator
 import numpy as np
 
 from ..kernels import (OUT_BAD_ACTION, OUT_FIELDS, PACKED_F, PACKED_I, PACKED_S, _interval_scratch_size,  # noqa: F401
-                       _nb_blocks, _nb_inv,
+                       _nb_blocks, _nb_inv, _nb_sos_absmax,
                        interval, interval_parallel, interval_start)
 
 #: Alignment of every packed array [elements of 8 bytes]: 64 bytes, a cache line.

@@ -415,10 +415,20 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         """The last step's extra metrics of sub-env ``i`` (as ``TrainTrackBridgeEnv._info(final=True)``)."""
         nrec = min(self._rec_i[i], self._n_tot[i])
         rec = self._rec_az[i, :nrec]
-        wz = comfort.sperling_wz(rec, self.fs) if len(rec) > 16 else [0.0]  # (one value per car)
         deck = self._rec_deck[i, :nrec]
+        # records of a finite run (the rule): Sperling's computation without re-validating its input and,
+        # compiled, the EN 1990 filter (same numbers); a non-finite record takes the checked functions
+        checked = not (np.isfinite(rec).all() and np.isfinite(deck).all())
+        if len(rec) <= 16:
+            wz = [0.0]
+        elif checked:
+            wz = comfort.sperling_wz(rec, self.fs)  # (one value per car)
+        else:
+            wz = comfort._sperling_wz_rows(np.ascontiguousarray(rec.T), float(self.fs), "vertical", 0.5, 30.0)
         if len(deck) < 8:
             en = float(np.abs(deck).max()) if len(deck) else 0.0
+        elif not checked and self.solver.backend == "numba":
+            en = float(kernel._nb_sos_absmax(self.proto.en1990_sos(), deck))
         else:
             from scipy.signal import sosfilt
 

@@ -612,6 +612,45 @@ def _nb_sos_absmax(sos, x):
     return peak
 
 
+@_jit(contract=False)
+def _nb_clamped_spline(y, h, s0, s1, n_exact, gamma):
+    """The PPoly coefficients (4, n - 1) of ``ttb_env.physics.irregularity.clamped_spline_uniform`` (values
+    ``y`` (n,) on a uniform grid of spacing ``h`` [m], end slopes ``s0, s1``), compiled: numpy's operations
+    in numpy's order, no fused multiply-adds, the node slopes by :func:`_nb_solve_141` (the same numbers)."""
+    n = y.shape[0]
+    rhs = np.empty(n - 2)
+    for i in range(n - 2):
+        rhs[i] = 3.0 * (y[i + 2] - y[i]) / h
+    rhs[0] -= s0
+    rhs[n - 3] -= s1
+    mi = _nb_solve_141(rhs, n_exact, gamma)
+    c = np.empty((4, n - 1))
+    for i in range(n - 1):
+        m0 = s0 if i == 0 else mi[i - 1]
+        m1 = s1 if i == n - 2 else mi[i]
+        slope = (y[i + 1] - y[i]) / h
+        t = (m0 + m1 - 2.0 * slope) / h
+        c[0, i] = t / h
+        c[1, i] = (slope - m0) / h - t
+        c[2, i] = m0
+        c[3, i] = y[i]
+    return c
+
+
+@_jit()
+def _nb_put_coefficients(c, j0, m, C, e):
+    """``C[e, :m] = c[:, j0:j0 + m].T`` and ``C[e, m:] = 0``: the spline table of the batched solver from
+    PPoly coefficients ``c`` (4, M) (a plain copy; ``j0 + m <= M``, ``m <= C.shape[1]``)."""
+    if j0 < 0 or m < 0 or j0 + m > c.shape[1] or m > C.shape[1]:
+        raise ValueError("_nb_put_coefficients: the columns j0 ... j0 + m - 1 must lie in c and m rows in C[e]")
+    for i in range(m):
+        for k in range(4):
+            C[e, i, k] = c[k, j0 + i]
+    for i in range(m, C.shape[1]):
+        for k in range(4):
+            C[e, i, k] = 0.0
+
+
 # --------------------------------------------------------------------------- environment interval
 
 #: Columns of :func:`interval`'s ``out``: the step's reward terms and flags, then the running

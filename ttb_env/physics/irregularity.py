@@ -393,20 +393,26 @@ _GAMMA = 2.0 - math.sqrt(3.0)
 _N_EXACT = 24  # rows solved with the exact pivots; beyond, |gamma_i - _GAMMA| < 1e-25
 
 
-def _compiled_thomas():
-    """The compiled sweeps of :func:`_solve_1_4_1` (``ttb_env.kernels``), or None without numba."""
-    global _THOMAS
-    if _THOMAS is None:
+def _compiled_kernels():
+    """``ttb_env.kernels`` when numba is installed (the compiled Thomas sweeps and spline), else None."""
+    global _KERNELS
+    if _KERNELS is None:
         try:
             from .. import kernels
 
-            _THOMAS = kernels._nb_solve_141 if kernels._numba is not None else False
+            _KERNELS = kernels if kernels._numba is not None else False
         except Exception:  # pragma: no cover
-            _THOMAS = False
-    return _THOMAS or None
+            _KERNELS = False
+    return _KERNELS or None
 
 
-_THOMAS = None
+def _compiled_thomas():
+    """The compiled sweeps of :func:`_solve_1_4_1` (``ttb_env.kernels``), or None without numba."""
+    k = _compiled_kernels()
+    return None if k is None else k._nb_solve_141
+
+
+_KERNELS = None
 
 
 def _solve_1_4_1(b):
@@ -472,6 +478,11 @@ def clamped_spline_uniform(x0, h, y, slope_first, slope_last) -> PPoly:
     n = y.size
     if n < 3 or not h > 0:
         raise ValueError(f"clamped_spline_uniform: n = {n}, h = {h!r} are invalid: valid are n >= 3, h > 0")
+    k = _compiled_kernels()
+    if k is not None:  # the same operations compiled (the same numbers, ~3x faster)
+        c = k._nb_clamped_spline(np.ascontiguousarray(y), float(h), float(slope_first), float(slope_last),
+                                 _N_EXACT, _GAMMA)
+        return PPoly.construct_fast(c, x0 + h * np.arange(n), extrapolate=True)
     m = np.empty(n)
     m[0], m[-1] = slope_first, slope_last
     rhs = 3.0 * (y[2:] - y[:-2]) / h

@@ -53,7 +53,7 @@ import math
 import numpy as np
 from scipy.interpolate import CubicSpline, PPoly
 
-from ..kernels import _nb_steps, _nb_steps_par, _numba  # the compiled kernels (None / unused without numba)
+from ..kernels import _nb_put_coefficients, _nb_steps, _nb_steps_par, _numba  # the compiled kernels (None / unused without numba)
 from ..params import Scenario
 from ..physics.track import TrackBridgeModel
 from ..physics.vehicles import build_vehicle
@@ -208,6 +208,7 @@ class _SplineTable:
             return
         pp = _as_ppoly(profile, x_range)
         xb, c = pp.x, pp.c  # c: (4, m)
+        j0 = 0
         if x_range is not None:
             lo, hi = x_range
             j0 = max(0, int(np.searchsorted(xb, lo, side="right")) - 2)
@@ -215,8 +216,12 @@ class _SplineTable:
             xb, c = xb[j0:j1 + 1], c[:, j0:j1]
         m = c.shape[1]
         self._grow(m)
-        self.C[e, :m] = c.T
-        self.C[e, m:] = 0.0
+        full = pp.c
+        if _numba is not None and full.ndim == 2 and full.dtype == np.float64 and full.flags.c_contiguous:
+            _nb_put_coefficients(full, j0, m, self.C, e)  # (the transposed copy compiled: ~4x faster)
+        else:
+            self.C[e, :m] = c.T
+            self.C[e, m:] = 0.0
         self.xb[e, : m + 1] = xb
         self.xb[e, m + 1:] = xb[-1]
         self.n_int[e] = m

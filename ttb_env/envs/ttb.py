@@ -15,6 +15,7 @@ from ..params import (BridgeParams, FullCarVehicle, RigidCarVehicle, Scenario, S
 from ..physics.irregularity import SPECTRA, IrregularityProfile
 from ..physics.track import TrackBridgeModel
 from ..solver.cms import CMSSolver
+from . import kernel
 from .config import approach_length_auto, default_config
 
 A_SCALE = 1.0        #: acceleration scale of the observation [m/s²]
@@ -313,6 +314,17 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         self._update_track_metrics()
         return self._obs(), self._info(0.0, 0.0, 0.0, 0.0, False)
 
+    @property
+    def scenario(self):
+        """The episode's :class:`~ttb_env.params.Scenario` (``base_scenario`` at the episode's speed [m/s])."""
+        if getattr(self, "_scenario", None) is None:
+            self._scenario = self.base_scenario.replace(speed=getattr(self, "speed", self.base_scenario.speed))
+        return self._scenario
+
+    @scenario.setter
+    def scenario(self, value):
+        self._scenario = value
+
     def draw_episode(self, rng, options):
         """Speed [m/s], irregularity name and irregularity seed of the next episode, drawn from
         ``rng`` (speed uniform in ``speed_range``, then the seed) unless ``options`` fix them."""
@@ -332,7 +344,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
     def step(self, action):
         if self.solver is None:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        a = np.ascontiguousarray(action, dtype=np.float64).reshape(-1)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action shape {a.shape} is invalid: expected {self.action_space.shape}")
         if self._core is not None:  # checks finiteness and clips in the compiled step
@@ -394,7 +406,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         core._reset_envs(np.array([0]), [None], {"speed": v, "irregularity": irr, "irregularity_seed": irr_seed})
         self.solver = core.solver
         self.speed = v
-        self.scenario = self.base_scenario.replace(speed=v)
+        self._scenario = None  # (built on first use: ~40 us per reset otherwise)
         self.profile = core.episode_profiles[0]
         self.distance = core.distance
         self.n_steps_episode = int(core._n_steps_episode[0])
@@ -411,7 +423,11 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
     def _step_compiled(self, a):
         """One step on the compiled core (``a``: float64 commands of the right shape)."""
         core = self._core
-        o = core._interval(a[None], self._active)[0].tolist()
+        # the compiled interval called directly (``core._interval`` without its checks: ``a`` is a fresh
+        # C-contiguous float64 array of the action shape, ``_active`` one C-contiguous True)
+        kernel.interval(self._active, a[None], *core._packed_args())
+        core.solver._rows_cache = None
+        o = core._kout[0].tolist()
         if o[19]:
             raise ValueError(f"action = {a!r} is invalid: every command must be finite, in [-1, 1]")
         self._elapsed += 1

@@ -113,10 +113,12 @@ def _nb_gauss_solve(A, b, n, perm, tmp):
 
 @_jit(inline="always")
 def _cut(buf, o, m):
-    """``buf[o:o + m]`` and the next offset (scratch carved from one buffer; refused past its end)."""
+    """``buf[o:o + m]`` and the next offset (scratch carved from one buffer; refused past its end).  The
+    view is a ``carray`` (:func:`_view`): it holds no reference to ``buf``, whose owner must keep it alive
+    (a slice would: numba counts references of slices, ~1 us per interval call for its ~50 views)."""
     if o + m > buf.shape[0]:
         raise ValueError("scratch buffer too small")
-    return buf[o:o + m], o + m
+    return _view(buf, o, (m,)), o + m
 
 
 @_jit(inline="always")
@@ -185,10 +187,10 @@ def _nb_workspace_at(buf, ibuf, Na, nB, n, ni, Nv):
 
 
 @_jit()
-def _nb_workspace(Na, nB, n, ni, Nv):
-    """Scratch arrays of :func:`_nb_env_step`, newly allocated (:func:`_nb_workspace_at`)."""
-    nf, nint = _nb_workspace_size(Na, nB, n, ni, Nv)
-    return _nb_workspace_at(np.empty(nf), np.empty(nint, np.int64), Na, nB, n, ni, Nv)
+def _nb_keep(buf):
+    """A use of ``buf`` (nothing else): called after the last use of views carved from ``buf``, so that
+    numba releases ``buf`` only then (the carved views hold no reference to it)."""
+    return buf.shape[0]
 
 
 @_jit()
@@ -296,7 +298,7 @@ def _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, 
                  Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
                  irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x):
     """Step ``s`` (index into the history outputs) of env ``e``: one Newmark step, the
-    algorithm of ``BatchedCMSSolver._step_numpy`` for one env; ``work`` from :func:`_nb_workspace`."""
+    algorithm of ``BatchedCMSSolver._step_numpy`` for one env; ``work`` from :func:`_nb_workspace_at`."""
     nB = D.shape[2]
     Na = d.shape[0]
     Nv = Kii.shape[1]
@@ -543,12 +545,16 @@ def _nb_env(e, n_steps, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ra
     Nv = Kii.shape[1]
     ni = Kii.shape[2]
     n = q.shape[1]
-    work = _nb_workspace(Na, nB, n, ni, Nv)
+    nf, nint = _nb_workspace_size(Na, nB, n, ni, Nv)
+    buf, ibuf = np.empty(nf), np.empty(nint, np.int64)
+    work = _nb_workspace_at(buf, ibuf, Na, nB, n, ni, Nv)  # (views without references to buf, ibuf)
     for s in range(n_steps):
         _nb_env_step(e, s, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, a, ramp, wlo, whi,
                      D, Zn, tx, th, l0, lb, hL, hB, nL, nBr, T_M, T_C, direct, TR, arrow, AR, BB, RR, Mi, m_a,
                      Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd,
                      irrC, irrxb, irrn, irrx0, irrh, irract, cout, want_c, qout, want_q, aout, want_a, xout, want_x)
+    _nb_keep(buf)  # buf and ibuf alive until here
+    _nb_keep(ibuf)
 
 
 @_jit()
@@ -766,8 +772,7 @@ def _scale(u, lo, hi):
 def _f1(F, L, k):
     """Entry ``k`` of the packed arena ``F`` (layout ``L``: offset, shape) as a 1-D view (``_f2`` .. ``_f4``:
     2-D .. 4-D views, by :func:`_view`)."""
-    o = L[k, 0]
-    return F[o:o + L[k, 1]]
+    return _view(F, L[k, 0], (L[k, 1],))
 
 
 @_jit(inline="always")

@@ -15,7 +15,6 @@ from ..params import (BridgeParams, FullCarVehicle, RigidCarVehicle, Scenario, S
 from ..physics.irregularity import SPECTRA, IrregularityProfile
 from ..physics.track import TrackBridgeModel
 from ..solver.cms import CMSSolver
-from . import kernel
 from .config import approach_length_auto, default_config
 
 A_SCALE = 1.0        #: acceleration scale of the observation [m/s²]
@@ -423,11 +422,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
     def _step_compiled(self, a):
         """One step on the compiled core (``a``: float64 commands of the right shape)."""
         core = self._core
-        # the compiled interval called directly (``core._interval`` without its checks: ``a`` is a fresh
-        # C-contiguous float64 array of the action shape, ``_active`` one C-contiguous True)
-        kernel.interval(self._active, a[None], *core._packed_args())
-        core.solver._rows_cache = None
-        o = core._kout[0].tolist()
+        o = core._interval(a[None], self._active)[0].tolist()
         if o[19]:
             raise ValueError(f"action = {a!r} is invalid: every command must be finite, in [-1, 1]")
         self._elapsed += 1

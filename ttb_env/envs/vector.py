@@ -271,9 +271,9 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
             self._rec_az, self._rec_deck = grow(self._rec_az), grow(self._rec_deck)
             self._n_rec = need
         self._kp_checked = False  # the reset may rebind arrays: check the packed arguments again
+        mask = np.zeros(self.num_envs, bool)
+        mask[idx] = True
         if s.backend == "numba" and self.fused:  # the rest compiled: the interval's own code, start mode
-            mask = np.zeros(self.num_envs, bool)
-            mask[idx] = True
             kernel.interval_start(mask, self._kact0, *self._packed_args())
             return
         self._u[idx] = 0.0
@@ -283,8 +283,6 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
                     self._bridge_acc_peak, self._bridge_disp_peak, self._max_stroke, self._effort_sum):
             arr[idx] = 0
         self._min_contact[idx] = math.inf
-        mask = np.zeros(self.num_envs, bool)
-        mask[idx] = True
         cf = np.full((self.num_envs, s.Na), np.inf)
         cf[idx] = s.contact_forces(idx)
         self._substep_metrics(s.qdd, s.q, cf, mask)

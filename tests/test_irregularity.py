@@ -228,6 +228,22 @@ def test_precompute_many_equals_one_by_one():
         IrregularityProfile.precompute_many(ps, grid[::-1])
 
 
+@pytest.mark.parametrize("n_components, m", [(1, 7), (2000, 4998), (300, 40), (64, 2000)])
+def test_chirp_z_tabulation_equals_the_direct_sum(n_components, m):
+    """The uniform-grid tabulation (Bluestein's chirp-z with folded phase factors) is the harmonic sum
+    to round-off, for more points than components and fewer, and the end slopes are the exact r'."""
+    p = IrregularityProfile.sample("german-high", np.random.default_rng(n_components), -60.0, 160.0,
+                                   n_components=n_components)
+    x0, h = -57.3, 0.0251
+    grid = x0 + h * np.arange(m)
+    fast = p._sum_uniform(x0, h, m)
+    direct = p._sum(grid, 0)
+    assert np.abs(fast - direct).max() <= 1e-11 * max(p.std, 1e-300)
+    p._tabulate_uniform([p], x0, h, m, float(grid[-1]))
+    for x in (x0, float(grid[-1])):
+        assert p(x, 1) == pytest.approx(p.exact(x, 1), rel=1e-10, abs=1e-12 * p.std)
+
+
 def test_zero_profile():
     assert zero_profile(3.0) == 0.0
     assert isinstance(zero_profile, ZeroProfile)

@@ -357,9 +357,10 @@ def test_compiled_env_equals_exact_env(env_id, kwargs):
 
 @needs_numba
 def test_compiled_episode_start_equals_the_numpy_bookkeeping():
-    """The compiled start of an episode (``kernels.interval_start``: env state zeroed, contact forces by the
-    direct products, first sample of the filter, records and peaks, observation) leaves the state the
-    numpy bookkeeping of the reset leaves, for all sub-envs and for a partial reset after stepping."""
+    """The compiled start of an episode (``kernels.interval_start``: initial state by the linear maps and
+    vehicle blocks of the base suspension, env state zeroed, contact forces by the direct products, first
+    sample of the filter, records and peaks, observation) leaves the state the numpy reset and bookkeeping
+    leave, for all sub-envs and for a partial reset after stepping."""
     kw = dict(irregularity="fra-3", full_state=True, velocity_estimates=True)
     fused, ref = TrainTrackBridgeVectorEnv(3, **kw), TrainTrackBridgeVectorEnv(3, fused=False, **kw)
     names = ("_obs", "_v_est", "_sum_az2", "_sum_aw2", "_peak_az", "_bridge_acc_peak", "_bridge_disp_peak",
@@ -375,6 +376,13 @@ def test_compiled_episode_start_equals_the_numpy_bookkeeping():
         assert np.allclose(a, b, rtol=1e-10, atol=1e-12 * np.abs(b).max())
         assert np.allclose(fused._rec_az[envs, 0], ref._rec_az[envs, 0], rtol=1e-10, atol=0)
         assert np.allclose(fused._rec_deck[envs, 0], ref._rec_deck[envs, 0], rtol=1e-10, atol=1e-16)
+        fs, rs = fused.solver, ref.solver
+        for name in ("q", "qd", "qdd"):
+            a, b = getattr(fs, name)[envs], getattr(rs, name)[envs]
+            assert np.allclose(a, b, rtol=1e-10, atol=1e-12 * np.abs(b).max()), name
+        for name, b in rs._blocks.items():
+            assert np.allclose(fs._blocks[name][envs], b[envs], rtol=1e-10, atol=1e-12 * np.abs(b).max()), name
+        assert fs._start_maps_loaded is not None and not fs.start_pending.any()  # the maps were applied there
 
     for env in (fused, ref):
         env.reset(seed=4)

@@ -841,18 +841,23 @@ def _interval_packed(ch, e_lo, e_hi, active, act, start, irract, u_now, obs, F, 
         _f1(F, LF, 52), _f1(F, LF, 53), _f1(F, LF, 54), _f1(F, LF, 55), _f1(F, LF, 56),
         _f1(I, LI, 5), _f1(I, LI, 6), _f1(I, LI, 7), _f1(I, LI, 8), _f3(F, LF, 57), _f3(F, LF, 58),
         _f3(F, LF, 59), _f4(F, LF, 60), _f3(F, LF, 61), obs, _f2(F, LF, 62), _f2(F, LF, _SCRATCH)[ch],
-        _f2(I, LI, _ISCRATCH)[ch])
+        _f2(I, LI, _ISCRATCH)[ch], _f3(F, LF, _SMM), _f2(F, LF, _SMV), _f1(I, LI, _PENDING))
 
 
 @_jit()
 def _nb_start(e, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, ramp, wlo, whi, D, Zn, tx, th,
               l0, lb, hL, hB, nL, nBr, m_a, Kia, Kaa, Cia, Caa, fa0, irrC, irrxb, irrn, irrx0, irrh, irract,
               u_now, fz, v_est, sum_az2, sum_aw2, peak_az, bridge_acc_peak, bridge_disp_peak, min_contact,
-              max_stroke, effort_sum, elapsed, n_clipped, rec_i, cout, xout):
+              max_stroke, effort_sum, elapsed, n_clipped, rec_i, cout, xout, smm, smv, pending):
     """Start of env ``e``'s episode after the solver's reset: its env state zeroed (commands, ``Wk`` filter,
     velocity estimates, counters, sums, peaks; smallest contact force ``inf``), and the axle state
     ``v_a = G q_B + r``, ``v_a' = G' q_B + G q_B' + r'`` into ``xout[0, e]`` and the contact forces of
-    Eq. (21) into ``cout[0, e]`` at its current step, by the direct products (``BatchedCMSSolver.contact_forces``)."""
+    Eq. (21) into ``cout[0, e]`` at its current step, by the direct products (``BatchedCMSSolver.contact_forces``).
+
+    If ``pending[e]``, first the initial state from the linear maps (``BatchedCMSSolver._reset_by_maps``):
+    ``q = q0 + Q_r r``, ``q' = 0``, ``q'' = a0 + A_r r + A_rd r' + A_rdd r'' - v (b1 + B1 r) - v^2 (b2 + B2 r)``
+    with ``smm = [Q_r, A_r, A_rd, A_rdd, B1, B2]`` (6, n, Na), ``smv = [q0, a0, b1, b2]`` (4, n) and the
+    irregularity ``r, r', r''`` under the axles at the start."""
     Na = d.shape[0]
     nB = D.shape[2]
     Nv = Kaa.shape[1]
@@ -881,6 +886,23 @@ def _nb_start(e, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, ramp, 
     rec_i[e] = 0
     _nb_rows(e, step_index[e], speed, x0, t_start, d, dt, ramp, wlo, whi, D, Zn, tx, th, l0, lb, hL, hB, nL, nBr,
              False, irrC, irrxb, irrn, irrx0, irrh, irract, G, Gd, Gdd, Z, r, rd, rdd, wt, node)
+    if pending[e]:
+        v = speed[e]
+        for j in range(q.shape[1]):
+            qj = smv[0, j]
+            aj = smv[1, j]
+            b1 = smv[2, j]
+            b2 = smv[3, j]
+            for ax in range(Na):
+                ra = r[ax]
+                qj += smm[0, j, ax] * ra
+                aj += smm[1, j, ax] * ra + smm[2, j, ax] * rd[ax] + smm[3, j, ax] * rdd[ax]
+                b1 += smm[4, j, ax] * ra
+                b2 += smm[5, j, ax] * ra
+            q[e, j] = qj
+            qd[e, j] = 0.0
+            qdd[e, j] = aj - v * b1 - v * v * b2
+        pending[e] = 0
     for ax in range(Na):
         va = r[ax]
         vad = rd[ax]
@@ -1035,10 +1057,12 @@ PACKED_F = ("cfg", "rows_b", "sos", "q", "qd", "qdd", "speed", "x0", "t_start", 
             "fa0", "Aii_inv", "R", "RAi", "Wg", "Wgd", "irrC", "irrxb", "irrx0", "irrh", "k", "c", "B", "k0", "c0",
             "delta_s", "f0", "fz", "v_est", "sum_az2", "sum_aw2", "peak_az", "bridge_acc_peak",
             "bridge_disp_peak", "min_contact", "max_stroke", "effort_sum", "rec_az", "rec_deck", "cout", "xout",
-            "dummy3", "out", "scratch")
-PACKED_I = ("ctrl_idx", "iz", "ip", "step_index", "irrn", "elapsed", "n_clipped", "rec_i", "n_tot", "iscratch")
+            "dummy3", "out", "scratch", "smm", "smv")
+PACKED_I = ("ctrl_idx", "iz", "ip", "step_index", "irrn", "elapsed", "n_clipped", "rec_i", "n_tot", "iscratch",
+            "pending")
 _SCRATCH = PACKED_F.index("scratch")      # (rows >= chunks, floats of _interval_scratch_size)
 _ISCRATCH = PACKED_I.index("iscratch")    # (rows >= chunks, ints of _interval_scratch_size)
+_SMM, _SMV, _PENDING = PACKED_F.index("smm"), PACKED_F.index("smv"), PACKED_I.index("pending")
 PACKED_S = ("n_sub", "dt", "ramp", "wlo", "whi", "l0", "lb", "hL", "hB", "nL", "nBr", "direct", "arrow")
 
 
@@ -1063,7 +1087,9 @@ def _interval_range(e_lo, e_hi, active, act, start, n_sub, cfg, ctrl_idx, iz, ip
              u_now, fz, v_est, sum_az2, sum_aw2, peak_az, bridge_acc_peak, bridge_disp_peak, min_contact,
              max_stroke, effort_sum, elapsed, n_clipped, rec_i, n_tot, rec_az, rec_deck,
              # scratch and outputs
-             cout, xout, dummy3, obs, out, wsf, wsi):
+             cout, xout, dummy3, obs, out, wsf, wsi,
+             # linear maps of the initial state (BatchedCMSSolver.reset(defer=True)) and the envs awaiting them
+             smm, smv, pending):
     """One control interval of the ``active`` envs among ``e_lo <= e < e_hi`` (``start``: instead, the start
     of their episodes, see :func:`interval_start`).
 
@@ -1112,10 +1138,13 @@ def _interval_range(e_lo, e_hi, active, act, start, n_sub, cfg, ctrl_idx, iz, ip
         if not active[e]:
             continue
         if start:  # ---- first sample of an episode (state set by the solver's reset): no commands, no steps
+            if pending[e]:  # the reset left the base suspension's blocks and the state by the maps to this call
+                _nb_blocks(e, k, c, B, k0, delta_s, f0, Mi, m_a, a0, a1, Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0,
+                           Aii_inv, Rm, RAi, Wg, Wgd, Kv, Cv, Aii, inv, LU, inv_perm, inv_e, inv_col)
             _nb_start(e, work, q, qd, qdd, step_index, speed, x0, t_start, d, dt, ramp, wlo, whi, D, Zn, tx, th,
                       l0, lb, hL, hB, nL, nBr, m_a, Kia, Kaa, Cia, Caa, fa0, irrC, irrxb, irrn, irrx0, irrh, irract,
                       u_now, fz, v_est, sum_az2, sum_aw2, peak_az, bridge_acc_peak, bridge_disp_peak, min_contact,
-                      max_stroke, effort_sum, elapsed, n_clipped, rec_i, cout, xout)
+                      max_stroke, effort_sum, elapsed, n_clipped, rec_i, cout, xout, smm, smv, pending)
             _nb_sample(e, q, qdd, dt, L, vc, weighted, iz, ip, sos, rows_b, fz, v_est, sum_az2, sum_aw2, peak_az,
                        bridge_acc_peak, bridge_disp_peak, min_contact, rec_i, n_tot, rec_az, rec_deck, cout,
                        sig, wsig, ms)

@@ -48,11 +48,8 @@ _BASE_KEYS = ("reward_acc", "reward_stroke", "reward_effort", "reward_safety", "
               "min_contact_force", "max_stroke", "control_effort")
 
 
-def linspace_part(start, stop, num, lo, hi, pad=0):
-    """The part of ``np.linspace(start, stop, num)`` from ``pad`` points before its first point
-    ``>= lo`` to ``pad`` points after its first point ``>= hi`` (``np.searchsorted`` positions), equal
-    to it bit for bit but without building the whole grid (``linspace``'s points are ``j * step +
-    start``, the last ``stop``)."""
+def linspace_part_range(start, stop, num, lo, hi, pad=0):
+    """``(j0, j1, first, last)``: the indices and end points of :func:`linspace_part`'s points."""
     step = (stop - start) / (num - 1)
 
     def point(j):
@@ -67,7 +64,16 @@ def linspace_part(start, stop, num, lo, hi, pad=0):
         return k
 
     j0, j1 = max(0, first_at_least(lo) - pad), min(num - 1, first_at_least(hi) + pad)
-    y = np.arange(j0, j1 + 1, dtype=float) * step + start
+    return j0, j1, point(j0), point(j1)
+
+
+def linspace_part(start, stop, num, lo, hi, pad=0):
+    """The part of ``np.linspace(start, stop, num)`` from ``pad`` points before its first point
+    ``>= lo`` to ``pad`` points after its first point ``>= hi`` (``np.searchsorted`` positions), equal
+    to it bit for bit but without building the whole grid (``linspace``'s points are ``j * step +
+    start``, the last ``stop``)."""
+    j0, j1, _, _ = linspace_part_range(start, stop, num, lo, hi, pad)
+    y = np.arange(j0, j1 + 1, dtype=float) * ((stop - start) / (num - 1)) + start
     if j1 == num - 1 and y.size:
         y[-1] = stop
     return y
@@ -196,20 +202,20 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
 
     def _profiles(self, draws):
         """:meth:`_profile` of each ``(irr, irr_seed, v)`` in ``draws``; the profiles on one grid (all
-        speeds up to ``v_max``) are tabulated together (``IrregularityProfile.precompute_many``)."""
+        speeds up to ``v_max``) are tabulated together (one batched chirp-z transform)."""
         out, groups = [], {}
         for irr, irr_seed, v in draws:
-            pg = self._profile(irr, irr_seed, v, tabulate=False)
+            pg = self._profile(irr, irr_seed, v)
             out.append(None if pg is None else pg[0])
             if pg is not None:
-                groups.setdefault((pg[1][0], pg[1][-1], pg[1].size), (pg[1], []))[1].append(pg[0])
-        for grid, profs in groups.values():
-            IrregularityProfile.precompute_many(profs, grid)
+                groups.setdefault(pg[1], []).append(pg[0])
+        for (x_first, x_last, m), profs in groups.items():
+            IrregularityProfile._tabulate_uniform(profs, x_first, (x_last - x_first) / (m - 1), m, x_last)
         return out
 
-    def _profile(self, irr, irr_seed, v, tabulate=True):
-        """The episode's irregularity profile, drawn exactly as the single env draws it (``tabulate=False``:
-        the profile and its grid, not yet tabulated).
+    def _profile(self, irr, irr_seed, v):
+        """The episode's irregularity profile, drawn exactly as the single env draws it, not yet tabulated,
+        and its grid ``(x_first, x_last, points)`` [m, m, -] (uniform), or None for a flat track.
 
         The single env splines it on the grid of ``IrregularityProfile.precompute()`` over its whole
         tabulation range; here only the part of that same grid the axles visit (plus 48 nodes each
@@ -227,8 +233,8 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
                                        scale=proto._irr_scale)
         dx = 2.0 * math.pi / float(p.omega.max()) / 40.0  # precompute()'s default spacing
         n = max(int(math.ceil((x_hi - x_lo) / dx)) + 1, 4)
-        grid = linspace_part(x_lo, x_hi, n, *self._visit_range(v), pad=48)
-        return p.precompute(x_grid=grid) if tabulate else (p, grid)
+        j0, j1, x_first, x_last = linspace_part_range(x_lo, x_hi, n, *self._visit_range(v), pad=48)
+        return p, (x_first, x_last, j1 - j0 + 1)  # (the points of linspace_part(x_lo, x_hi, n, ..., pad=48))
 
     def _visit_range(self, v):
         """Positions [m] the axles can reach in an episode at speed ``v`` (one env step of margin)."""
@@ -260,8 +266,9 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         speeds = np.array(speeds)
         s = self.solver
         x_range = self._visit_range(speeds.max())
+        fused = s.backend == "numba" and self.fused
         s.reset(idx, speed=speeds, x0=self._x0, irregularity=profiles, x_range=x_range,
-                k=self._k0, c=self._c0)
+                k=self._k0, c=self._c0, defer=fused)  # (fused: the state by the maps set in interval_start)
         self._speed[idx] = speeds
         self._n_steps_episode[idx] = [self._episode_steps(v) for v in speeds]
         self._n_tot[idx] = self._n_steps_episode[idx] * self.n_sub + 1
@@ -273,7 +280,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         self._kp_checked = False  # the reset may rebind arrays: check the packed arguments again
         mask = np.zeros(self.num_envs, bool)
         mask[idx] = True
-        if s.backend == "numba" and self.fused:  # the rest compiled: the interval's own code, start mode
+        if fused:  # the rest compiled: the interval's own code, start mode
             kernel.interval_start(mask, self._kact0, *self._packed_args())
             return
         self._u[idx] = 0.0
@@ -538,6 +545,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         spec["scratch"], spec["iscratch"] = np.zeros((rows, nf)), np.zeros((rows, nint), np.int64)
         for name in ("q", "qd", "qdd", "step_index", "speed", "x0", "t_start", "k", "c"):
             spec[name] = (s, name)
+        spec["smm"], spec["smv"], spec["pending"] = (s, "start_maps_mat"), (s, "start_maps_vec"), (s, "start_pending")
         for name in ("Kii", "Kia", "Kaa", "Cii", "Cia", "Caa", "fi0", "fa0", "Aii_inv", "R", "RAi", "Wg", "Wgd"):
             spec[name] = (blk, name)
         for name, attr in (("irrC", "C"), ("irrxb", "xb"), ("irrn", "n_int"), ("irrx0", "x_first"),

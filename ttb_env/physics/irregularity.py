@@ -73,7 +73,8 @@ import numbers
 
 import numpy as np
 from scipy.interpolate import CubicSpline, PPoly
-from scipy.signal import CZT, lfilter
+from scipy import fft as _fft
+from scipy.signal import lfilter
 
 __all__ = [
     "GERMAN_A_V",
@@ -349,23 +350,71 @@ zero_profile = ZeroProfile()
 
 @functools.lru_cache(maxsize=64)
 def _components(spectrum, lam_min, lam_max, n, scale):
-    """``Omega_k`` [rad/m] and ``A_k = scale sqrt(2 S(Omega_k) dOmega)`` [m] of :meth:`IrregularityProfile.sample`
-    (read-only arrays, shared by every sample of the same spectrum, band, count and scale)."""
+    """``Omega_k`` [rad/m], ``A_k = scale sqrt(2 S(Omega_k) dOmega)`` [m] of :meth:`IrregularityProfile.sample`
+    (read-only arrays, shared by every sample of the same spectrum, band, count and scale) and their step."""
     O_l, O_u = 2.0 * math.pi / lam_max, 2.0 * math.pi / lam_min
     dO = (O_u - O_l) / n
     omega = O_l + (np.arange(1, n + 1) - 0.5) * dO
     amplitude = scale * np.sqrt(2.0 * psd(omega, spectrum) * dO)
+    if not (np.all(np.isfinite(amplitude)) and np.all(amplitude >= 0.0) and np.all(omega > 0.0)):
+        raise ValueError(f"spectrum {spectrum!r} gives invalid components in the band ({lam_min}, {lam_max}) m")
     omega.flags.writeable = False
     amplitude.flags.writeable = False
-    return omega, amplitude
+    return omega, amplitude, _uniform_step(omega)
+
+
+def _uniform_step(omega):
+    """``Omega_2 - Omega_1`` [rad/m] if the components are equally spaced (to 1e-9 relative), else None."""
+    if omega.size < 2:
+        return None
+    d_om = np.diff(omega)
+    return float(omega[1] - omega[0]) if bool(np.abs(d_om - d_om[0]).max() <= 1e-9 * abs(d_om[0])) else None
+
+
+class _ChirpPlan:
+    """``r_j = Re[exp(i Omega_1 x_j) sum_k c_k exp(i (k-1) dOmega x_j)]`` on the uniform grid
+    ``x_j = x0 + j h``, j = 0..m-1, for components ``Omega_k = Omega_1 + (k-1) dOmega``, k = 1..n, by
+    Bluestein's chirp-z algorithm with every factor that does not depend on ``c`` folded into three
+    cached arrays.
+
+    With ``w = exp(i dOmega h)`` and ``jk = (j^2 + k^2 - (j-k)^2) / 2`` (k from 0 here):
+    ``r_j = Re[P_j sum_k a_k c_k b_{j-k}]``, ``a_k = exp(i (k dOmega x0 + theta k^2/2))``,
+    ``b_l = exp(-i theta l^2/2)``, ``P_j = exp(i (Omega_1 x_j + theta j^2/2))``, ``theta = dOmega h``:
+    one linear convolution of length ``n + m - 1`` by two FFTs (``scipy.fft``, of its ``next_fast_len``).
+    Exact to round-off (tested against the direct sum: ~2e-13 of the profile's std, scipy's ``CZT``
+    with its powers of ``w`` ~8e-12).
+    """
+
+    def __init__(self, n: int, m: int, d_om: float, h: float, om0: float, x0: float):
+        self.n, self.m = n, m
+        self.L = L = _fft.next_fast_len(n + m - 1)
+        theta = d_om * h
+        k = np.arange(n, dtype=float)
+        self.a = np.exp(1j * (k * d_om * x0 + theta * (0.5 * k * k)))
+        lags = np.zeros(L)  # b_l at index l mod L, l = -(n-1) .. m-1
+        lm = np.arange(m, dtype=float)
+        lags[:m] = lm
+        lags[L - (n - 1):] = np.arange(-(n - 1), 0, dtype=float)
+        b = np.exp(-1j * theta * (0.5 * lags * lags))
+        if L > n + m - 1:
+            b[m:L - (n - 1)] = 0.0
+        self.B = _fft.fft(b)
+        self.P = np.exp(1j * (om0 * (x0 + h * lm) + theta * (0.5 * lm * lm)))
+        for arr in (self.a, self.B, self.P):
+            arr.flags.writeable = False
+
+    def __call__(self, c):
+        """``r`` [m] of the complex amplitudes ``c`` (..., n): shape (..., m)."""
+        y = _fft.fft(c * self.a, n=self.L, axis=-1)
+        y *= self.B
+        y = _fft.ifft(y, axis=-1, overwrite_x=True)[..., :self.m]
+        return (y * self.P).real
 
 
 @functools.lru_cache(maxsize=32)
-def _czt_factors(n, d_om, x0):
-    """``exp(i k dOmega x0)``, k = 0..n-1 (read-only; see :meth:`IrregularityProfile._sum_uniform`)."""
-    out = np.exp(1j * (np.arange(n) * d_om * x0))
-    out.flags.writeable = False
-    return out
+def _chirp_plan(n: int, m: int, d_om: float, h: float, om0: float, x0: float) -> _ChirpPlan:
+    """A cached :class:`_ChirpPlan` (environments tabulate every episode's profile on the same grid)."""
+    return _ChirpPlan(n, m, d_om, h, om0, x0)
 
 
 @functools.lru_cache(maxsize=32)
@@ -381,9 +430,11 @@ def _phasors(om0, d_om, n, x):
 
 
 @functools.lru_cache(maxsize=32)
-def _grid_phasors(om0, x0, h, n):
-    """``exp(i Omega_1 x_j)`` on the grid ``x_j = x0 + j h``, j = 0..n-1 (read-only)."""
-    out = np.exp(1j * om0 * (x0 + h * np.arange(n)))
+def _slope_weights(om0, d_om, n, x_first, x_last):
+    """``i Omega_k exp(i Omega_k x)`` at the two grid ends, shape (n, 2) (read-only): the end slopes of
+    every profile of one component set and grid as one product ``Re(c @ W)``."""
+    om = om0 + d_om * np.arange(n)
+    out = np.stack([1j * om * _phasors(om0, d_om, n, x_first), 1j * om * _phasors(om0, d_om, n, x_last)], axis=1)
     out.flags.writeable = False
     return out
 
@@ -499,13 +550,6 @@ def clamped_spline_uniform(x0, h, y, slope_first, slope_last) -> PPoly:
     return PPoly.construct_fast(c, x0 + h * np.arange(n), extrapolate=True)
 
 
-@functools.lru_cache(maxsize=32)
-def _czt_plan(n_in: int, m: int, w: complex):
-    """A reusable ``scipy.signal.CZT`` plan (its set-up, ~1 ms for 2000 x 20 000, is most of the
-    cost of one transform; environments tabulate every episode's profile on the same grid)."""
-    return CZT(n_in, m=m, w=w, a=1.0)
-
-
 class IrregularityProfile:
     """One sample of a vertical irregularity profile ``r(x)`` (positive downwards).
 
@@ -563,6 +607,9 @@ class IrregularityProfile:
             raise ValueError("amplitude must contain only finite values >= 0 m")
         if not np.all(np.isfinite(phase)):
             raise ValueError("phase must contain only finite values [rad]")
+        self._set(omega, amplitude, phase, spectrum, wavelength_band, scale, x_range, _uniform_step(omega))
+
+    def _set(self, omega, amplitude, phase, spectrum, wavelength_band, scale, x_range, d_omega):
         self.omega = omega
         self.amplitude = amplitude
         self.phase = phase
@@ -570,9 +617,7 @@ class IrregularityProfile:
         self.wavelength_band = wavelength_band
         self.scale = float(scale)
         self.x_range = tuple(x_range)
-        d_om = np.diff(omega)
-        uniform = omega.size >= 2 and bool(np.abs(d_om - d_om[0]).max() <= 1e-9 * abs(d_om[0]))
-        self._d_omega = float(omega[1] - omega[0]) if uniform else None
+        self._d_omega = d_omega  # dOmega [rad/m] of equally spaced components, else None
         self._cw = None  # complex amplitudes c_k = A_k exp(i phi_k), on first use
         self._wv_cache = None
         self._spline = None
@@ -653,10 +698,11 @@ class IrregularityProfile:
             raise ValueError(f"x_min={x_lo!r}, x_max={x_hi!r} m are invalid: expected x_min < x_max")
 
         n = int(n_components)
-        omega, amplitude = _components(spectrum.strip().lower(), lam_min, lam_max, n, scale)
+        omega, amplitude, d_omega = _components(spectrum.strip().lower(), lam_min, lam_max, n, scale)
         phase = rng.uniform(0.0, 2.0 * math.pi, size=n)
-        return cls(omega, amplitude, phase, spectrum=spectrum.strip().lower(),
-                   wavelength_band=(lam_min, lam_max), scale=scale, x_range=(x_lo, x_hi))
+        out = cls.__new__(cls)  # (the components are checked once per cache entry, the phases are finite)
+        out._set(omega, amplitude, phase, spectrum.strip().lower(), (lam_min, lam_max), scale, (x_lo, x_hi), d_omega)
+        return out
 
     # ---------------------------------------------------------------- properties
     @property
@@ -730,9 +776,7 @@ class IrregularityProfile:
         d_om = self._d_omega
         # d_k = c_k exp(i (k-1) dOmega x0) and exp(i Omega_1 x_j): the second factors are the same for
         # every profile of one grid and component set (environments: every episode), so cached
-        d = self._c * _czt_factors(om.size, d_om, x0)
-        inner = _czt_plan(om.size, n, complex(np.exp(1j * d_om * h)))(d)
-        return np.real(_grid_phasors(float(om[0]), x0, h, n) * inner)
+        return _chirp_plan(om.size, int(n), d_om, float(h), float(om[0]), float(x0))(self._c)
 
     def _slope(self, x):
         """Exact ``r'(x)`` [-] at one point (the phasors ``exp(i Omega_k x)`` cached: environments ask
@@ -853,23 +897,32 @@ class IrregularityProfile:
             raise ValueError("x_grid must be finite and strictly increasing")
         h = (grid[-1] - grid[0]) / (grid.size - 1)
         uniform = bool(np.abs(steps - h).max() <= 1e-9 * h)
-        x0, m = float(grid[0]), grid.size
+        if not uniform:
+            for p in profiles:
+                s0, s1 = p._slope(float(grid[0])), p._slope(float(grid[-1]))
+                p._spline = CubicSpline(grid, p._sum(grid, 0), bc_type=((1, s0), (1, s1)))
+                p._grid = (float(grid[0]), float(grid[-1]))
+            return profiles
+        return IrregularityProfile._tabulate_uniform(profiles, float(grid[0]), float(h), grid.size, float(grid[-1]))
+
+    @staticmethod
+    def _tabulate_uniform(profiles, x0, h, m, x_last):
+        """:meth:`precompute_many` on the uniform grid ``x0 + j h`` [m], j = 0..m-1 (last point ``x_last``),
+        without validating it (the vector environment's grids): profiles with the same equally spaced
+        components by one batched chirp-z transform and their end slopes by one product."""
         p0 = profiles[0]
-        if uniform and p0._d_omega is not None and all(
+        if p0._d_omega is not None and all(
                 p.omega is p0.omega or np.array_equal(p.omega, p0.omega) for p in profiles[1:]):
             om, d_om = p0.omega, p0._d_omega
-            d = np.stack([p._c for p in profiles]) * _czt_factors(om.size, d_om, x0)
-            inner = _czt_plan(om.size, m, complex(np.exp(1j * d_om * h)))(d, axis=-1)
-            R = np.real(_grid_phasors(float(om[0]), x0, float(h), m) * inner)
+            R = _chirp_plan(om.size, m, d_om, h, float(om[0]), x0)(np.stack([p._c for p in profiles]))
+            W = _slope_weights(float(om[0]), d_om, om.size, x0, x_last)
+            slopes = [(p._c @ W).real for p in profiles]  # (one product per profile: the same numbers in a batch)
         else:
-            R = [p._sum_uniform(x0, float(h), m) if uniform else p._sum(grid, 0) for p in profiles]
-        for p, r in zip(profiles, R):
-            s0, s1 = p._slope(x0), p._slope(float(grid[-1]))
-            if uniform:
-                p._spline = clamped_spline_uniform(x0, float(h), r, s0, s1)
-            else:
-                p._spline = CubicSpline(grid, r, bc_type=((1, s0), (1, s1)))
-            p._grid = (x0, float(grid[-1]))
+            R = [p._sum_uniform(x0, h, m) for p in profiles]
+            slopes = [(p._slope(x0), p._slope(x_last)) for p in profiles]
+        for p, r, (s0, s1) in zip(profiles, R, slopes):
+            p._spline = clamped_spline_uniform(x0, h, r, float(s0), float(s1))
+            p._grid = (x0, x_last)
         return profiles
 
     def clear_precompute(self):

@@ -409,6 +409,13 @@ class BatchedCMSSolver:
         self._rows_cache = None
         self._rows_idx_cache = None  # (idx, their step indices, rows) of the last rows(idx=...) asked for
         self._maps_cache = {}  # canonical start positions (bytes) -> linear maps of the initial state
+        # the maps of the last deferred reset, for a compiled start (reset(defer=True)): the matrices
+        # [Q_r, A_r, A_rd, A_rdd, B1, B2] (6, n, Na), the vectors [q0, a0, b1, b2] (4, n), and per env
+        # whether its initial state is still to be set from them (and its vehicle blocks from k0, c0)
+        self.start_maps_mat = np.zeros((6, self.n, self.Na))
+        self.start_maps_vec = np.zeros((4, self.n))
+        self.start_pending = np.zeros(N, np.int64)
+        self._start_maps_loaded = None
         self.reset()
 
     # ---------------------------------------------------------------- set-up
@@ -635,7 +642,7 @@ class BatchedCMSSolver:
 
     # ---------------------------------------------------------------- reset and stepping
 
-    def reset(self, idx=None, speed=None, x0=None, irregularity=None, k=None, c=None, x_range=None):
+    def reset(self, idx=None, speed=None, x0=None, irregularity=None, k=None, c=None, x_range=None, defer=False):
         """(Re)start envs ``idx`` (default all) at their ``t_start``.
 
         ``speed``, ``x0``: scalars or arrays over ``idx`` (default: keep).  ``irregularity``:
@@ -643,6 +650,12 @@ class BatchedCMSSolver:
         keep.  ``k``, ``c``: new suspension settings (default: keep).  ``x_range``: (lo, hi) [m]
         of the positions the axles will visit, to trim the spline tables (default: whole spline).
         The initial state is as ``CMSSolver.reset`` (static equilibrium or vehicles on rigid support).
+
+        ``defer=True`` (the compiled vector environment): where the reset puts envs on the base suspension
+        ``k0, c0`` at the canonical start, whose initial state is linear in the irregularity under the axles
+        (:meth:`_build_start_maps`), their state and vehicle blocks are left to a compiled start
+        (``ttb_env.kernels.interval_start``: it evaluates the irregularity there anyway) and marked in
+        :attr:`start_pending`; the caller must run it before anything reads the state.
         """
         idx = np.arange(self.N) if idx is None else np.atleast_1d(np.asarray(idx, np.intp))
         if speed is not None:
@@ -660,12 +673,25 @@ class BatchedCMSSolver:
                 raise ValueError(f"irregularity: got {len(profs)} profiles for {len(idx)} envs")
             for e, p in zip(idx, profs):
                 self.irr.set(e, p, x_range)
-        if k is not None or c is not None:
+        veh = self.vehicle
+        base = (defer and k is not None and c is not None and np.shape(k) == veh.k0.shape
+                and np.shape(c) == veh.c0.shape and np.array_equal(k, veh.k0) and np.array_equal(c, veh.c0))
+        if base:  # the blocks are left to the compiled start if the maps apply (else copied below)
+            self.k[idx], self.c[idx] = veh.k0, veh.c0
+        elif k is not None or c is not None:
             self.set_suspension(k, c, idx)
         self.step_index[idx] = 0
+        self.start_pending[idx] = 0
         if len(idx) == 0:
             return self
         maps = self._start_maps(idx)
+        if base and maps is not None:
+            self._load_start_maps(maps)
+            self.start_pending[idx] = 1
+            self._rows_idx_cache = None
+            return self
+        if base:
+            self._use_base_blocks(idx)
         if maps is not None:
             self._reset_by_maps(idx, maps)
             return self
@@ -752,6 +778,17 @@ class BatchedCMSSolver:
         a0, A_r, A_rd, A_rdd, b1, B1, b2, B2 = np.split(sol, cut, axis=1)
         return dict(G=G, S1=S1, S2=S2, Z=Z, q0=q0, Q_r=Q_r, a0=a0[:, 0], A_r=A_r, A_rd=A_rd, A_rdd=A_rdd,
                     b1=b1[:, 0], B1=B1, b2=b2[:, 0], B2=B2)
+
+    def _load_start_maps(self, m):
+        """Copy the maps ``m`` into :attr:`start_maps_mat`, :attr:`start_maps_vec` (in place: the compiled
+        kernels hold views of them) unless they are there already."""
+        if self._start_maps_loaded is m:
+            return
+        for i, key in enumerate(("Q_r", "A_r", "A_rd", "A_rdd", "B1", "B2")):
+            self.start_maps_mat[i] = m[key]
+        for i, key in enumerate(("q0", "a0", "b1", "b2")):
+            self.start_maps_vec[i] = m[key]
+        self._start_maps_loaded = m
 
     def _reset_by_maps(self, idx, m):
         """Initial state of envs ``idx`` from the maps ``m`` of :meth:`_build_start_maps` (same state as the

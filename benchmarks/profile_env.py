@@ -203,9 +203,14 @@ def solver_knockouts(s, reps=600, blocks=8):
     def knock(a, b, stub):
         def edit(src):
             src = zeroed(src)
-            if src.count(a) != 1:
-                raise RuntimeError(f"knock-out marker {a.splitlines()[0].strip()!r} not found once in ttb_env/kernels.py")
-            i = src.index(a)
+            # the markers are searched in _nb_env_step (and the solver rows it calls) only: the start of an
+            # episode repeats some of its loops
+            lo = src.index("\n\n@_jit()\ndef _nb_rows(")
+            hi = src.index("\n\n@_jit()\ndef _nb_env(")
+            if src.count(a, lo, hi) != 1:
+                raise RuntimeError(f"knock-out marker {a.splitlines()[0].strip()!r} not found once in "
+                                   f"ttb_env/kernels.py's _nb_rows ... _nb_env_step")
+            i = src.index(a, lo, hi)
             return src[:i] + stub + src[src.index(b, i + 1):]
         return edit
 

@@ -142,7 +142,7 @@ def test_reset_by_linear_maps_equals_dense_solves(proto, initial, ramp):
     speeds, profiles = [23.0, 55.0, 80.0], [p0, None, p1]
     fast = BatchedCMSSolver(sc, 3, env.track_model, ramp)
     slow = BatchedCMSSolver(sc, 3, env.track_model, ramp)
-    slow._start_maps = lambda idx: None  # always the dense path
+    slow._start_maps = lambda idx, base=None: None  # always the dense path
     for B in (fast, slow):
         B.reset(speed=speeds, irregularity=profiles)
     assert fast._maps_cache

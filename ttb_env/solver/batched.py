@@ -684,7 +684,7 @@ class BatchedCMSSolver:
         self.start_pending[idx] = 0
         if len(idx) == 0:
             return self
-        maps = self._start_maps(idx)
+        maps = self._start_maps(idx, True if base else None)
         if base and maps is not None:
             self._load_start_maps(maps)
             self.start_pending[idx] = 1
@@ -713,28 +713,31 @@ class BatchedCMSSolver:
 
     # ---------------------------------------------------------------- initial state by linear maps
 
-    def _start_maps(self, idx):
+    def _start_maps(self, idx, base=None):
         """The linear maps of the initial state of envs ``idx`` (see :meth:`_reset_by_maps`), or None
-        where they do not apply: an env not on the base suspension ``k0, c0``, or starting away from the
-        canonical start positions (beyond 1e-9 m, or with an axle on the other side of a window edge)."""
-        if not self._on_base_suspension(idx):
+        where they do not apply: an env not on the base suspension ``k0, c0`` (``base``: already known),
+        or starting away from the canonical start positions (beyond 1e-9 m, or with an axle on the other
+        side of a window edge)."""
+        if not (self._on_base_suspension(idx) if base is None else base):
             return None
-        x = self.axle_positions(0, idx)                                  # (E, Na)
-        bridge = self.scenario.solver.window == "bridge"
         x0 = self.x0[idx]
-        canon = np.where((bridge & (x0 < 0))[:, None], -self.d, x0[:, None] - self.d)  # t_start's intent
-        if not (np.all(canon == canon[0]) and np.abs(x - canon).max() <= 1e-9):
+        bridge = self.scenario.solver.window == "bridge"
+        c = np.where(bridge & (x0 < 0), 0.0, x0)  # canonical position of the train, t_start's intent
+        if not np.all(c == c[0]):
             return None
+        x = (x0 + self.speed[idx] * self.t_start[idx])[:, None] - self.d   # axle_positions(0, idx), (E, Na)
+        canon = c[0] - self.d
         edges = np.array([*self.window, self.table.lo, self.table.hi])
-        xe, ce = x[..., None], canon[..., None]
-        if np.any((xe >= edges) != (ce >= edges)) or np.any((xe <= edges) != (ce <= edges)):
+        xe, ce = x[..., None], canon[:, None]
+        if (np.abs(x - canon).max() > 1e-9 or np.any((xe >= edges) != (ce >= edges))
+                or np.any((xe <= edges) != (ce <= edges))):
             return None
-        key = canon[0].tobytes()
+        key = canon.tobytes()
         cache = self._maps_cache
         if key not in cache:
             if len(cache) > 16:
                 cache.clear()
-            cache[key] = self._build_start_maps(canon[0])
+            cache[key] = self._build_start_maps(canon)
         return cache[key]
 
     def _build_start_maps(self, xc):

@@ -209,8 +209,10 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
             out.append(None if pg is None else pg[0])
             if pg is not None:
                 groups.setdefault(pg[1], []).append(pg[0])
+        workers = kernel.num_threads() if getattr(self, "_n_chunks", 1) > 1 else 1  # (parallel: transforms in threads)
         for (x_first, x_last, m), profs in groups.items():
-            IrregularityProfile._tabulate_uniform(profs, x_first, (x_last - x_first) / (m - 1), m, x_last)
+            IrregularityProfile._tabulate_uniform(profs, x_first, (x_last - x_first) / (m - 1), m, x_last,
+                                                  min(workers, len(profs)))
         return out
 
     def _profile(self, irr, irr_seed, v):

@@ -403,11 +403,12 @@ class _ChirpPlan:
         for arr in (self.a, self.B, self.P):
             arr.flags.writeable = False
 
-    def __call__(self, c):
-        """``r`` [m] of the complex amplitudes ``c`` (..., n): shape (..., m)."""
-        y = _fft.fft(c * self.a, n=self.L, axis=-1)
+    def __call__(self, c, workers=1):
+        """``r`` [m] of the complex amplitudes ``c`` (..., n): shape (..., m).  ``workers``: threads of
+        ``scipy.fft`` over the leading axes (each row's numbers are the same for any count)."""
+        y = _fft.fft(c * self.a, n=self.L, axis=-1, workers=workers)
         y *= self.B
-        y = _fft.ifft(y, axis=-1, overwrite_x=True)[..., :self.m]
+        y = _fft.ifft(y, axis=-1, overwrite_x=True, workers=workers)[..., :self.m]
         return (y * self.P).real
 
 
@@ -906,15 +907,16 @@ class IrregularityProfile:
         return IrregularityProfile._tabulate_uniform(profiles, float(grid[0]), float(h), grid.size, float(grid[-1]))
 
     @staticmethod
-    def _tabulate_uniform(profiles, x0, h, m, x_last):
+    def _tabulate_uniform(profiles, x0, h, m, x_last, workers=1):
         """:meth:`precompute_many` on the uniform grid ``x0 + j h`` [m], j = 0..m-1 (last point ``x_last``),
         without validating it (the vector environment's grids): profiles with the same equally spaced
-        components by one batched chirp-z transform and their end slopes by one product."""
+        components by one batched chirp-z transform (``workers`` threads) and their end slopes by one
+        product each."""
         p0 = profiles[0]
         if p0._d_omega is not None and all(
                 p.omega is p0.omega or np.array_equal(p.omega, p0.omega) for p in profiles[1:]):
             om, d_om = p0.omega, p0._d_omega
-            R = _chirp_plan(om.size, m, d_om, h, float(om[0]), x0)(np.stack([p._c for p in profiles]))
+            R = _chirp_plan(om.size, m, d_om, h, float(om[0]), x0)(np.stack([p._c for p in profiles]), workers)
             W = _slope_weights(float(om[0]), d_om, om.size, x0, x_last)
             slopes = [(p._c @ W).real for p in profiles]  # (one product per profile: the same numbers in a batch)
         else:

@@ -798,9 +798,11 @@ def interval(active, act, irract, u_now, obs, F, LF, I, LI, S):
 
 @_jit()
 def interval_start(active, act, irract, u_now, obs, F, LF, I, LI, S):
-    """The start of an episode of every ``active`` env, whose solver state its reset has just set: env
-    state zeroed, the first sample's bookkeeping (contact forces, ``Wk`` filter, records, peaks) and the
-    observation, by the interval's own code (``act`` is not read; see :func:`_interval_range`)."""
+    """The start of an episode of every ``active`` env after its solver's reset: the initial state from the
+    linear maps and the base suspension's vehicle blocks where the reset left them to this call
+    (``BatchedCMSSolver.reset(defer=True)``, the packed ``pending`` flags), env state zeroed, the first
+    sample's bookkeeping (contact forces, ``Wk`` filter, records, peaks) and the observation, by the
+    interval's own code (``act`` is not read; see :func:`_interval_range`)."""
     _interval_packed(0, 0, active.shape[0], active, act, True, irract, u_now, obs, F, LF, I, LI, S)
 
 

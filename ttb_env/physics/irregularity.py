@@ -847,8 +847,8 @@ class IrregularityProfile:
         The spline interpolates the exact ``r`` on the grid with the exact end slopes
         (clamped ends); ``nu = 1, 2`` are the spline's derivatives. Points outside the
         grid keep using the exact sum. A uniform grid is tabulated by a chirp-z transform
-        (scipy.signal.czt, exact to round-off; ~10 ms for 20 000 points x 2000
-        components), a non-uniform one by the direct sum (~1 s for the same size).
+        (:class:`_ChirpPlan`, two ``scipy.fft`` transforms, exact to round-off; ~0.2 ms for 5 000
+        points x 2000 components), a non-uniform one by the direct sum (~1 s for 20 000 points).
 
         Parameters
         ----------

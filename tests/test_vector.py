@@ -187,8 +187,10 @@ def test_spline_table_search_paths_agree(proto):
         assert np.all(j_many[e][x[e] < xb[0]] == 0) and np.all(j_many[e][x[e] >= xb[m]] == m - 1)
 
 
-def test_linspace_part_equals_the_slice_of_linspace():
-    from ttb_env.envs.vector import linspace_part
+def test_linspace_part_range_is_the_slice_of_linspace():
+    """The part of the track's grid the vector env tabulates: the indices and end points of the slice of
+    ``np.linspace`` from ``pad`` points before its first point >= lo to ``pad`` after its first >= hi."""
+    from ttb_env.envs.vector import linspace_part_range
 
     rng = np.random.default_rng(4)
     for _ in range(300):
@@ -204,7 +206,10 @@ def test_linspace_part_equals_the_slice_of_linspace():
         grid = np.linspace(start, stop, num)
         j0 = max(0, int(np.searchsorted(grid, lo)) - pad)
         j1 = min(num - 1, int(np.searchsorted(grid, hi)) + pad)
-        assert np.array_equal(linspace_part(start, stop, num, lo, hi, pad), grid[j0:j1 + 1])
+        got = linspace_part_range(start, stop, num, lo, hi, pad)
+        assert got[:2] == (j0, j1)
+        if j0 <= j1:                      # (an empty part: lo beyond the grid)
+            assert got[2:] == (grid[j0], grid[j1])
 
 
 def test_base_suspension_restores_the_built_blocks(proto):

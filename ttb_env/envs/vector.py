@@ -49,7 +49,10 @@ _BASE_KEYS = ("reward_acc", "reward_stroke", "reward_effort", "reward_safety", "
 
 
 def linspace_part_range(start, stop, num, lo, hi, pad=0):
-    """``(j0, j1, first, last)``: the indices and end points of :func:`linspace_part`'s points."""
+    """``(j0, j1, first, last)``: the part of ``np.linspace(start, stop, num)`` from ``pad`` points before
+    its first point ``>= lo`` to ``pad`` points after its first point ``>= hi`` (``np.searchsorted``
+    positions) as its indices and end points, equal to the slice's bit for bit but without building the
+    grid (``linspace``'s points are ``j * step + start``, the last ``stop``)."""
     step = (stop - start) / (num - 1)
 
     def point(j):
@@ -65,18 +68,6 @@ def linspace_part_range(start, stop, num, lo, hi, pad=0):
 
     j0, j1 = max(0, first_at_least(lo) - pad), min(num - 1, first_at_least(hi) + pad)
     return j0, j1, point(j0), point(j1)
-
-
-def linspace_part(start, stop, num, lo, hi, pad=0):
-    """The part of ``np.linspace(start, stop, num)`` from ``pad`` points before its first point
-    ``>= lo`` to ``pad`` points after its first point ``>= hi`` (``np.searchsorted`` positions), equal
-    to it bit for bit but without building the whole grid (``linspace``'s points are ``j * step +
-    start``, the last ``stop``)."""
-    j0, j1, _, _ = linspace_part_range(start, stop, num, lo, hi, pad)
-    y = np.arange(j0, j1 + 1, dtype=float) * ((stop - start) / (num - 1)) + start
-    if j1 == num - 1 and y.size:
-        y[-1] = stop
-    return y
 
 
 class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
@@ -236,7 +227,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         dx = 2.0 * math.pi / float(p.omega.max()) / 40.0  # precompute()'s default spacing
         n = max(int(math.ceil((x_hi - x_lo) / dx)) + 1, 4)
         j0, j1, x_first, x_last = linspace_part_range(x_lo, x_hi, n, *self._visit_range(v), pad=48)
-        return p, (x_first, x_last, j1 - j0 + 1)  # (the points of linspace_part(x_lo, x_hi, n, ..., pad=48))
+        return p, (x_first, x_last, j1 - j0 + 1)  # (the part of np.linspace(x_lo, x_hi, n) the axles visit, + 48)
 
     def _visit_range(self, v):
         """Positions [m] the axles can reach in an episode at speed ``v`` (one env step of margin)."""

@@ -775,8 +775,8 @@ class IrregularityProfile:
         if self._d_omega is None:
             return self._sum(x0 + h * np.arange(n), 0)
         d_om = self._d_omega
-        # d_k = c_k exp(i (k-1) dOmega x0) and exp(i Omega_1 x_j): the second factors are the same for
-        # every profile of one grid and component set (environments: every episode), so cached
+        # the factors other than c_k are the same for every profile of one grid and component set
+        # (environments: every episode), so the plan that holds them is cached
         return _chirp_plan(om.size, int(n), d_om, float(h), float(om[0]), float(x0))(self._c)
 
     def _slope(self, x):

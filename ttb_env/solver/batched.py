@@ -501,6 +501,12 @@ class BatchedCMSSolver:
         for name, b in self._base_blocks.items():
             self._blocks[name][idx] = b
 
+    def _is_base_setting(self, k, c):
+        """Whether the arguments ``k, c`` of :meth:`set_suspension` are the vehicle's base ``k0, c0`` themselves."""
+        veh = self.vehicle
+        return (k is not None and c is not None and np.shape(k) == veh.k0.shape and np.shape(c) == veh.c0.shape
+                and np.array_equal(k, veh.k0) and np.array_equal(c, veh.c0))
+
     def _on_base_suspension(self, idx):
         """Whether every env of ``idx`` has the vehicle's base ``k0, c0`` on every element."""
         veh = self.vehicle
@@ -512,8 +518,7 @@ class BatchedCMSSolver:
         ``(len(idx), Nv, n_e)``.  Takes effect from the next step."""
         idx = np.arange(self.N) if idx is None else np.atleast_1d(np.asarray(idx, np.intp))
         veh = self.vehicle
-        if (k is not None and c is not None and np.shape(k) == veh.k0.shape and np.shape(c) == veh.c0.shape
-                and np.array_equal(k, veh.k0) and np.array_equal(c, veh.c0)):
+        if self._is_base_setting(k, c):
             self.k[idx], self.c[idx] = veh.k0, veh.c0  # the base suspension (every reset)
             self._use_base_blocks(idx)
             return
@@ -674,8 +679,7 @@ class BatchedCMSSolver:
             for e, p in zip(idx, profs):
                 self.irr.set(e, p, x_range)
         veh = self.vehicle
-        base = (defer and k is not None and c is not None and np.shape(k) == veh.k0.shape
-                and np.shape(c) == veh.c0.shape and np.array_equal(k, veh.k0) and np.array_equal(c, veh.c0))
+        base = defer and self._is_base_setting(k, c)
         if base:  # the blocks are left to the compiled start if the maps apply (else copied below)
             self.k[idx], self.c[idx] = veh.k0, veh.c0
         elif k is not None or c is not None:

@@ -38,12 +38,14 @@ import os
 from dataclasses import dataclass, field
 from typing import Any
 
-from .params import WRONG_UNITS, BridgeParams, TrackParams, _fail, _finite, _nonneg, _positive
+from .params import (DT_MAX_FRACTION_OF_PERIOD, DT_MIN_STEPS_PER_RAIL_EXCITATION, V_MAX, WRONG_UNITS, BridgeParams,
+                     SolverParams, TrackParams, TrainParams, _fail, _finite, _nonneg, _positive)
 
 __all__ = ["Track", "Bridge", "Line", "Placed", "Viaduct", "viaduct", "typical_span", "frequency_limits",
            "resonance_speeds", "en1991_damping_ratio", "l0_min", "line_to_dict", "line_from_dict", "save_line",
            "load_line", "LINE_PRESETS", "line_preset", "L_MAX", "END_MARGIN", "GAP_MAX", "SEGMENTS_MAX",
-           "SEGMENT_TYPES", "SPAN_ANCHORS", "TYPICAL_E", "PAPER_APPROACH"]
+           "SEGMENT_TYPES", "SPAN_ANCHORS", "TYPICAL_E", "PAPER_APPROACH", "LineScenario", "RAIL_MODELS",
+           "psi_extent", "PSI_DECAY"]
 
 _TRACK = TrackParams()  # the paper's rail and rail bed (both rails together): the defaults below
 
@@ -533,6 +535,159 @@ class Line:
         return s[1].params, track
 
     def replace(self, **changes) -> "Line":
+        """Copy with fields replaced (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+# --------------------------------------------------------------------------- a passage over a line
+
+RAIL_MODELS = ("clamped", "ring")  #: rail bases of the line solver (``docs/method.md`` §9)
+#: The pseudo-static shapes of a span are cut where ``e^(-lam d)`` (their decay) is below ``e^-PSI_DECAY``.
+PSI_DECAY = 40.0
+LEAD_DEFAULT = 40.0   #: default ``LineScenario.lead`` [m]
+TRAIL_DEFAULT = 40.0  #: default ``LineScenario.trail`` [m]
+
+
+def psi_extent(rail_EI: float, kf: float) -> float:
+    """Length [m] beyond each support over which a span's pseudo-static shapes are kept:
+    ``PSI_DECAY / lam`` with ``lam = (kf / 4 rail_EI)^(1/4)`` (28.6 m for the paper's rail and bed;
+    beyond it they are below ``e^-40`` of their value at the support)."""
+    return PSI_DECAY / (kf / (4.0 * rail_EI)) ** 0.25
+
+
+@dataclass(frozen=True)
+class LineScenario:
+    """A train passing over a :class:`Line`: what the line solver (``ttb_env.solver.line``) simulates.
+
+    Attributes
+    ----------
+    line : Line
+        The line; its rail bed must be one ``kf``, ``cf`` along the whole line (the rail modes are
+        those of a uniform bed).
+    train : TrainParams
+        The train (default: the paper's five sprung-mass vehicles).
+    speed : float
+        Train speed ``v`` [m/s], in ``[0, V_MAX]``.
+    x_start : float or None
+        Line coordinate ``x`` [m] of the first axle at ``t = 0``, in ``[-1e3, line.length]``; ``None`` = 0
+        (the paper's convention: the first axle at the rail's left end, the others on rigid ground).
+    solver : SolverParams
+        ``mb`` modes per span, ``mr`` rail modes, ``dt``, ``initial`` and ``n_quad`` as for one bridge
+        (``window`` must be ``"rail"``).
+    rail : str
+        ``"clamped"``: the rail of the whole line, clamped at both ends, in its clamped–clamped modes
+        (one span between two approaches is then exactly the paper's model); ``"ring"``: the rail in
+        the Fourier modes of a ring of circumference ``ring_length`` laid along the line (periodic,
+        standing for an infinite rail), and only the spans near the train in the model (see
+        ``lead``, ``trail``), so that the cost does not grow with the line.
+    ring_length : float or None
+        Circumference ``P`` [m] of the ring (``rail = "ring"``); ``None`` = :meth:`ring_length_min`
+        rounded up to 10 m.  Must be at least :meth:`ring_length_min`.
+    lead, trail : float
+        With ``rail = "ring"``: a span is in the model while its pseudo-static support
+        (``[x_start - L_psi, x_end + L_psi]``, :func:`psi_extent`) meets
+        ``[x_last_axle - trail, x_first_axle + lead]`` [m]; each at least ``l0_min`` (Eq. 3).
+    """
+
+    line: Line
+    train: Any = None
+    speed: float = 20.0
+    x_start: Any = None
+    solver: Any = None
+    rail: str = "clamped"
+    ring_length: Any = None
+    lead: float = LEAD_DEFAULT
+    trail: float = TRAIL_DEFAULT
+
+    def __post_init__(self):
+        if not isinstance(self.line, Line):
+            _fail("LineScenario", "line", self.line, "a Line")
+        if self.train is None:
+            object.__setattr__(self, "train", TrainParams())
+        if self.solver is None:
+            object.__setattr__(self, "solver", SolverParams())
+        if not isinstance(self.train, TrainParams):
+            _fail("LineScenario", "train", self.train, "a TrainParams")
+        if not isinstance(self.solver, SolverParams):
+            _fail("LineScenario", "solver", self.solver, "a SolverParams")
+        _nonneg(self, "speed", "m/s", V_MAX)
+        line, sp = self.line, self.solver
+        if self.x_start is not None:
+            v = _finite("LineScenario", "x_start", self.x_start)
+            if not -1e3 <= v <= line.length:
+                _fail("LineScenario", "x_start", v, f"[-1000, {line.length:g}] [m]")
+            object.__setattr__(self, "x_start", v)
+        if self.rail not in RAIL_MODELS:
+            _fail("LineScenario", "rail", self.rail, f"one of {list(RAIL_MODELS)}")
+        if sp.window != "rail":
+            _fail("LineScenario", "solver.window", sp.window, "'rail' (Eq. 32's bridge window is for one span)")
+        s0 = line.segments[0]
+        for k, s in enumerate(line.segments):
+            for name in ("kf", "cf"):
+                if getattr(s, name) != getattr(s0, name):
+                    _fail("LineScenario", f"line.segments[{k}].{name}", getattr(s, name),
+                          f"{getattr(s0, name):g} (segments[0].{name}): the line solver takes one rail bed along "
+                          f"the line")
+        lmin = l0_min(line.rail_EI, s0.kf)
+        for name in ("lead", "trail"):
+            _positive(self, name, "m", L_MAX)
+            if getattr(self, name) < lmin:
+                _fail("LineScenario", name, getattr(self, name), f"[{lmin:.4g}, {L_MAX:g}] [m] (at least l0_min, Eq. 3)")
+        if self.ring_length is not None:
+            P = _finite("LineScenario", "ring_length", self.ring_length)
+            need = self.ring_length_min()
+            if not need <= P <= L_MAX:
+                _fail("LineScenario", "ring_length", P,
+                      f"[{need:.4g}, {L_MAX:g}] [m] (train length + lead + trail + twice the longest span with its "
+                      f"pseudo-static support)")
+            object.__setattr__(self, "ring_length", P)
+        if line.bridges:
+            f_top = max(p.segment.frequency(sp.mb) for p in line.bridges)
+            dt_max = DT_MAX_FRACTION_OF_PERIOD / f_top
+            if sp.dt > dt_max:
+                _fail("SolverParams", "dt", sp.dt, f"(0, {dt_max:.4g}] [s] (half the period of span mode "
+                                                   f"mb={sp.mb}, {f_top:.4g} Hz; lower mb or dt)")
+        if self.speed > 0:
+            k_top = self.rail_wavenumber_max()
+            f_ex = self.speed * k_top / (2.0 * math.pi)
+            dt_max = 1.0 / (DT_MIN_STEPS_PER_RAIL_EXCITATION * f_ex)
+            if sp.dt > dt_max:
+                _fail("SolverParams", "dt", sp.dt,
+                      f"(0, {dt_max:.4g}] [s] at v = {self.speed:g} m/s ({DT_MIN_STEPS_PER_RAIL_EXCITATION} steps "
+                      f"per period of the {f_ex:.4g} Hz at which an axle excites rail mode mr={sp.mr}; lower mr or dt)")
+
+    @property
+    def x0(self) -> float:
+        """Line coordinate of the first axle at ``t = 0`` [m]."""
+        return 0.0 if self.x_start is None else self.x_start
+
+    @property
+    def L_psi(self) -> float:
+        """Extent [m] of the spans' pseudo-static shapes beyond their supports (:func:`psi_extent`)."""
+        return psi_extent(self.line.rail_EI, self.line.segments[0].kf)
+
+    def ring_length_min(self) -> float:
+        """Shortest ring [m]: train length + lead + trail + 2 (longest span + 2 L_psi), so that the spans
+        in the model never overlap on the ring."""
+        lb_max = max((p.segment.lb for p in self.line.bridges), default=0.0)
+        return self.train.length + self.lead + self.trail + 2.0 * (lb_max + 2.0 * self.L_psi)
+
+    @property
+    def P(self) -> float:
+        """Ring circumference [m] in use (``rail = "ring"``)."""
+        if self.ring_length is not None:
+            return self.ring_length
+        return 10.0 * math.ceil(self.ring_length_min() / 10.0)
+
+    def rail_wavenumber_max(self) -> float:
+        """Wavenumber [1/m] of the highest rail mode kept: ``(mr + 1/2) pi / L`` clamped (``L`` the line's
+        length), ``2 pi floor(mr / 2) / P`` on the ring (at least its first harmonic)."""
+        mr = self.solver.mr
+        if self.rail == "clamped":
+            return (mr + 0.5) * math.pi / self.line.length
+        return 2.0 * math.pi * max(1, mr // 2) / self.P
+
+    def replace(self, **changes) -> "LineScenario":
         """Copy with fields replaced (validated again)."""
         return dataclasses.replace(self, **changes)
 

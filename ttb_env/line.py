@@ -662,6 +662,11 @@ class LineScenario:
         return 0.0 if self.x_start is None else self.x_start
 
     @property
+    def axle_window(self) -> tuple:
+        """``(0, length)`` [m]: an axle loads the rail while on the line (Eq. 6), else rests on rigid ground."""
+        return (0.0, self.line.length)
+
+    @property
     def L_psi(self) -> float:
         """Extent [m] of the spans' pseudo-static shapes beyond their supports (:func:`psi_extent`)."""
         return psi_extent(self.line.rail_EI, self.line.segments[0].kf)

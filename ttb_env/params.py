@@ -501,6 +501,12 @@ class Scenario:
         """Position of the first axle at ``t = 0`` [m]."""
         return -self.track.l0 if self.x_start is None else self.x_start
 
+    @property
+    def axle_window(self) -> tuple:
+        """``(lo, hi)`` [m]: an axle loads the model while ``lo <= x <= hi`` (Eq. 6, or Eq. 32's bridge window)."""
+        lb, l0 = self.bridge.lb, self.track.l0
+        return (0.0, lb) if self.solver.window == "bridge" else (-l0, lb + l0)
+
     def replace(self, **changes) -> "Scenario":
         """Copy with top-level fields replaced (validated again)."""
         return dataclasses.replace(self, **changes)

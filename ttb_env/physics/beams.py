@@ -143,7 +143,7 @@ class PseudoStatic:
     """Pseudo-static shape functions ``psi_i`` of Eq. (14), in closed form per segment.
 
     ``EI psi'''' + kf psi = kf phi_b,i W(x)`` on ``[-l0, lb + l0]`` with
-    ``psi = psi' = 0`` at both ends.  On each of the three segments (left approach,
+    ``psi = psi' = 0`` at both ends (``lb + l0_right`` if given).  On each of the three segments (left approach,
     bridge, right approach) ``psi`` is a particular solution (on the bridge
     ``kf phi_b / (EI k⁴ + kf)``) plus ``Re/Im`` of ``e^{(±1 + i) lam (x − anchor)}``,
     each exponential anchored at the segment end where it is largest, so that
@@ -156,11 +156,17 @@ class PseudoStatic:
     l0: float
     EI: float
     kf: float
+    l0_right: float | None = None  #: rail beyond the right support [m] if not ``l0`` (a span on a line)
+
+    @property
+    def lr_right(self) -> float:
+        """Rail beyond the right support [m]."""
+        return self.l0 if self.l0_right is None else self.l0_right
 
     def __post_init__(self):
         lam = (self.kf / (4.0 * self.EI)) ** 0.25
-        lb, l0 = self.bridge.lb, self.l0
-        segs = np.array([[-l0, 0.0], [0.0, lb], [lb, lb + l0]])
+        lb, l0, l1 = self.bridge.lb, self.l0, self.lr_right
+        segs = np.array([[-l0, 0.0], [0.0, lb], [lb, lb + l1]])
         mb = self.bridge.mb
         k = self.bridge.k
         amp = math.sqrt(2.0 / (self.bridge.mass * lb)) * self.kf / (self.EI * k**4 + self.kf)
@@ -180,7 +186,7 @@ class PseudoStatic:
         n = 0
         for nu in (0, 1):  # clamped ends
             A[n] = basis(0, -l0, nu); n += 1
-            A[n] = basis(2, lb + l0, nu); n += 1
+            A[n] = basis(2, lb + l1, nu); n += 1
         for nu in range(4):  # continuity at 0 and lb (particular part on the bridge moves to the rhs)
             A[n] = basis(0, 0.0, nu) - basis(1, 0.0, nu)
             B[n] = self._particular(np.array(0.0), nu)
@@ -210,7 +216,7 @@ class PseudoStatic:
         x = np.asarray(x, dtype=float)
         lb, l0 = self.bridge.lb, self.l0
         out = np.zeros(x.shape + (self.bridge.mb,))
-        masks = (x < 0.0) & (x >= -l0), (x >= 0.0) & (x <= lb), (x > lb) & (x <= lb + l0)
+        masks = (x < 0.0) & (x >= -l0), (x >= 0.0) & (x <= lb), (x > lb) & (x <= lb + self.lr_right)
         for seg, m in enumerate(masks):
             if not np.any(m):
                 continue

@@ -174,8 +174,7 @@ class CMSSolver:
         self.n = self.nB + self.Ni
         self.d = np.array(sc.train.axle_distances)  # (Na,)
         self.x0 = sc.x0
-        lb, l0 = sc.bridge.lb, sc.track.l0
-        self.window = (0.0, lb) if sp.window == "bridge" else (-l0, lb + l0)
+        self.window = sc.axle_window
         self.t_start = 0.0
         if sp.window == "bridge" and self.speed > 0 and self.x0 < 0:
             self.t_start = -self.x0 / self.speed  # Eq. (32): start when the first axle reaches x = 0
@@ -426,8 +425,8 @@ class CMSSolver:
         self.qdd = self._initial_acceleration()
 
     def _initial_acceleration(self):
-        """``q''`` from Eq. (30) at the start, given ``q`` and ``q'``."""
-        M, C, K, f = self.system(self._rows(0)[:6])
+        """``q''`` from Eq. (30) at the current step (the start, after a reset), given ``q`` and ``q'``."""
+        M, C, K, f = self.system(self._rows(self.step_index)[:6])
         return initial_acceleration(M, C, K, f, self.q, self.qd)
 
     def _rows(self, k: int):

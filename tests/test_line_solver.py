@@ -117,7 +117,7 @@ def test_bad_line_scenarios_are_refused_with_the_parameter_named():
     with pytest.raises(ValueError, match=r"LineScenario.lead = 1.0 is invalid"):
         LineScenario(line, rail="ring", lead=1.0)
     soft = Line((Track(120.0), Bridge(kf=1e8), Track(120.0)))
-    with pytest.raises(ValueError, match=r"line.segments\[1\].kf = 1e\+08 is invalid"):
+    with pytest.raises(ValueError, match=r"line.segments\[1\].kf = 100000000.0 is invalid: .*one rail bed"):
         LineScenario(soft)
     with pytest.raises(ValueError, match=r"LineSolver: scenario = .* is invalid: valid is a LineScenario"):
         LineSolver(Scenario())

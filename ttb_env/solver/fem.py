@@ -124,11 +124,14 @@ def element_mass(h: float) -> np.ndarray:
                                  [54, 13 * h, 156, -22 * h], [-13 * h, -3 * h * h, -22 * h, 4 * h * h]])
 
 
-def _moment_kernel(xi, h: float) -> np.ndarray:
+def _moment_kernel(xi, h) -> np.ndarray:
     """``J(s) = ∫_0^s (s − sigma) N(sigma) d sigma`` with ``s = xi h``, shape ``xi.shape + (4,)``.
+
+    ``h`` [m]: the element length, a float or an array of ``xi``'s shape.
 
     The integrand is a polynomial of degree 4: 3-point Gauss–Legendre is exact.
     """
+    h = h if np.ndim(h) == 0 else np.asarray(h, float)[..., None]  # an array: one length per point
     s = np.asarray(xi, float)[..., None] * h  # (..., 1)
     g, w = np.polynomial.legendre.leggauss(3)
     sig = 0.5 * s * (g + 1.0)  # (..., 3)
@@ -189,6 +192,35 @@ class BandedSym:
 # --------------------------------------------------------------------------- mesh and matrices
 
 
+def element_coo(rows, cols, mat, scale):
+    """COO triplets of element matrices scattered to free DOFs (constrained DOFs, ``-1``, dropped).
+
+    Parameters
+    ----------
+    rows, cols : ndarray of int, shape (n_el, 4)
+        Free-DOF indices of each element's ``[w_1, theta_1, w_2, theta_2]`` (``-1`` = constrained).
+    mat : ndarray, shape (4, 4) or (n_el, 4, 4)
+        Element matrix (or one per element).
+    scale : float or ndarray broadcastable to (n_el, 1, 1)
+        Coefficient (``EI`` [N m²], ``rho A`` [kg/m], ``kf`` [N/m²], ...).
+
+    Returns
+    -------
+    r, c, v : ndarray, shape (nnz,)
+    """
+    r = np.broadcast_to(rows[:, :, None], (len(rows), 4, 4))
+    c = np.broadcast_to(cols[:, None, :], (len(rows), 4, 4))
+    v = np.broadcast_to(scale * mat, (len(rows), 4, 4))
+    keep = (r >= 0) & (c >= 0)
+    return r[keep], c[keep], v[keep]
+
+
+def assemble_coo(parts, n: int):
+    """Sum COO triplets ``parts`` (from :func:`element_coo`) into a sparse ``(n, n)`` CSC matrix."""
+    rows, cols, vals = (np.concatenate(a) for a in zip(*parts))
+    return sp.csc_matrix((vals, (rows, cols)), shape=(n, n))
+
+
 def check_element_size(h, lb: float, l0: float) -> tuple[float, int, int]:
     """Validate the element size ``h`` [m] against the span ``lb`` and the rail overhang ``l0``.
 
@@ -236,7 +268,59 @@ def _suggest_h(h, lb, l0):
         return None
 
 
-class FETrackBridgeModel:
+class HermiteMesh:
+    """Field interpolation on Hermite-cubic rail and bridge meshes (shared by the one-span and the line model).
+
+    A subclass provides ``nB`` (free track DOFs), ``_rd`` / ``_bd`` (free-DOF indices of every rail /
+    bridge element, shape (n_el, 4), ``-1`` = constrained), ``_locate(x, which)`` (element, local
+    coordinate in [0, 1] and inside-mask of points ``x`` [m]) and ``_element_h(e, which)`` (element
+    lengths [m]).
+    """
+
+    def sparse_rows(self, x, which: str = "rail", nu: int = 0):
+        """Interpolation rows in sparse form: ``u^(nu)(x) = sum_j vals[..., j] * u_T[idx[..., j]]``.
+
+        Parameters
+        ----------
+        x : array_like
+            Positions [m].
+        which : {"rail", "bridge"}
+        nu : int
+            Derivative order with respect to ``x``.
+
+        Returns
+        -------
+        idx : ndarray of int, shape ``x.shape + (4,)``
+            Free-DOF indices (constrained DOFs point at 0 with a zero value).
+        vals : ndarray, shape ``x.shape + (4,)``
+            Shape-function values; zero outside the beam.
+        """
+        e, xi, inside = self._locate(x, which)
+        idx = self._rd[e] if which == "rail" else self._bd[e]
+        vals = hermite(xi, self._element_h(e, which), nu) * inside[..., None]
+        vals = np.where(idx >= 0, vals, 0.0)
+        return np.maximum(idx, 0), vals
+
+    def _dense(self, idx, vals):
+        """Scatter sparse rows ``(idx, vals)`` (``idx < 0`` = constrained, dropped) to dense ``lead + (nB,)``."""
+        idx, vals = np.broadcast_arrays(np.asarray(idx), np.asarray(vals, float))
+        vals = np.where(idx >= 0, vals, 0.0)
+        idx = np.maximum(idx, 0)
+        lead = idx.shape[:-1]
+        m = int(np.prod(lead)) if lead else 1
+        flat = (np.arange(m).reshape(lead + (1,)) * self.nB + idx).ravel() if lead else idx.ravel()
+        return np.bincount(flat, weights=vals.ravel(), minlength=m * self.nB).reshape(lead + (self.nB,))
+
+    def shape_rail(self, x, nu: int = 0) -> np.ndarray:
+        """Dense row(s) mapping ``u_T`` to the rail ``u_r^(nu)(x)``, shape ``x.shape + (nB,)``."""
+        return self._dense(*self.sparse_rows(x, "rail", nu))
+
+    def shape_bridge(self, x, nu: int = 0) -> np.ndarray:
+        """Dense row(s) mapping ``u_T`` to the bridge ``u_b^(nu)(x)`` (0 off ``[0, lb]``), shape ``x.shape + (nB,)``."""
+        return self._dense(*self.sparse_rows(x, "bridge", nu))
+
+
+class FETrackBridgeModel(HermiteMesh):
     """Finite-element mesh and sparse matrices of the rail–rail-bed–bridge substructure.
 
     Parameters
@@ -248,8 +332,8 @@ class FETrackBridgeModel:
 
     Attributes
     ----------
-    h : float
-        Element size [m].
+    h, h_min : float
+        Element size [m] (uniform: both the same).
     n_rail_el, n_bridge_el : int
         Rail and bridge element counts.
     nB : int
@@ -272,6 +356,7 @@ class FETrackBridgeModel:
         self.bridge, self.track = bridge, track
         self.lb, self.l0 = bridge.lb, track.l0
         self.h, nb, n0 = check_element_size(h, bridge.lb, track.l0)
+        self.h_min = self.h
         self.n_bridge_el, self.n0 = nb, n0
         self.n_rail_el = nr = nb + 2 * n0
         rail_dof = -np.ones((nr + 1, 2), int)
@@ -304,25 +389,16 @@ class FETrackBridgeModel:
         on = np.arange(self.n0, self.n0 + self.n_bridge_el)  # rail elements over the bridge
         off = np.setdiff1d(np.arange(self.n_rail_el), on)
         rb = rd[on]  # rail element dofs above bridge element j
-
-        def coo(rows, cols, mat, scale):
-            r = np.broadcast_to(rows[:, :, None], (len(rows), 4, 4))
-            c = np.broadcast_to(cols[:, None, :], (len(rows), 4, 4))
-            v = np.broadcast_to(scale * mat, (len(rows), 4, 4))
-            keep = (r >= 0) & (c >= 0)
-            return r[keep], c[keep], v[keep]
-
-        def build(parts):
-            rows, cols, vals = (np.concatenate(a) for a in zip(*parts))
-            return sp.csc_matrix((vals, (rows, cols)), shape=(self.nB, self.nB))
+        coo = element_coo
 
         def bed(coef):  # Winkler layer of modulus coef: on [u_r; u_b] over the bridge, to ground outside
             return [coo(rd[off], rd[off], Ne, coef), coo(rb, rb, Ne, coef), coo(bd, bd, Ne, coef),
                     coo(rb, bd, Ne, -coef), coo(bd, rb, Ne, -coef)]
 
-        self.M = build([coo(rd, rd, Ne, t.mass), coo(bd, bd, Ne, b.mass)])
-        self.K = build([coo(rd, rd, Ke, t.EI), coo(bd, bd, Ke, b.EI)] + bed(t.kf))
-        self.C = build([coo(rd, rd, Ne, t.damping), coo(bd, bd, Ne, b.damping)] + bed(t.cf))
+        n = self.nB
+        self.M = assemble_coo([coo(rd, rd, Ne, t.mass), coo(bd, bd, Ne, b.mass)], n)
+        self.K = assemble_coo([coo(rd, rd, Ke, t.EI), coo(bd, bd, Ke, b.EI)] + bed(t.kf), n)
+        self.C = assemble_coo([coo(rd, rd, Ne, t.damping), coo(bd, bd, Ne, b.damping)] + bed(t.cf), n)
         self._rd, self._bd = rd, bd
 
     def bridge_matrices(self):
@@ -359,47 +435,9 @@ class FETrackBridgeModel:
         xi = np.clip(s - e, 0.0, 1.0)
         return e, xi, inside
 
-    def sparse_rows(self, x, which: str = "rail", nu: int = 0):
-        """Interpolation rows in sparse form: ``u^(nu)(x) = sum_j vals[..., j] * u_T[idx[..., j]]``.
-
-        Parameters
-        ----------
-        x : array_like
-            Positions [m].
-        which : {"rail", "bridge"}
-        nu : int
-            Derivative order with respect to ``x``.
-
-        Returns
-        -------
-        idx : ndarray of int, shape ``x.shape + (4,)``
-            Free-DOF indices (constrained DOFs point at 0 with a zero value).
-        vals : ndarray, shape ``x.shape + (4,)``
-            Shape-function values; zero outside the beam.
-        """
-        e, xi, inside = self._locate(x, which)
-        idx = self._rd[e] if which == "rail" else self._bd[e]
-        vals = hermite(xi, self.h, nu) * inside[..., None]
-        vals = np.where(idx >= 0, vals, 0.0)
-        return np.maximum(idx, 0), vals
-
-    def _dense(self, idx, vals):
-        """Scatter sparse rows ``(idx, vals)`` (``idx < 0`` = constrained, dropped) to dense ``lead + (nB,)``."""
-        idx, vals = np.broadcast_arrays(np.asarray(idx), np.asarray(vals, float))
-        vals = np.where(idx >= 0, vals, 0.0)
-        idx = np.maximum(idx, 0)
-        lead = idx.shape[:-1]
-        m = int(np.prod(lead)) if lead else 1
-        flat = (np.arange(m).reshape(lead + (1,)) * self.nB + idx).ravel() if lead else idx.ravel()
-        return np.bincount(flat, weights=vals.ravel(), minlength=m * self.nB).reshape(lead + (self.nB,))
-
-    def shape_rail(self, x, nu: int = 0) -> np.ndarray:
-        """Dense row(s) mapping ``u_T`` to the rail ``u_r^(nu)(x)``, shape ``x.shape + (nB,)``."""
-        return self._dense(*self.sparse_rows(x, "rail", nu))
-
-    def shape_bridge(self, x, nu: int = 0) -> np.ndarray:
-        """Dense row(s) mapping ``u_T`` to the bridge ``u_b^(nu)(x)`` (0 off ``[0, lb]``), shape ``x.shape + (nB,)``."""
-        return self._dense(*self.sparse_rows(x, "bridge", nu))
+    def _element_h(self, e, which: str):
+        """Length [m] of element(s) ``e`` of the rail or bridge mesh: the uniform ``h``."""
+        return self.h
 
     def shape_moment(self, x) -> np.ndarray:
         """Row(s) mapping ``u_T`` to ``−E_b I_b u_b''`` [N m] by the ``"curvature"`` recovery.
@@ -440,16 +478,54 @@ class FETrackBridgeModel:
             Rq = self._dense(bd, np.where(at_node[..., None], 0.5 * row, row) * inside[..., None])
             Rq += self._dense(self._bd[e_left], np.where(at_node[..., None], 0.5 * row_l, 0.0))
             return Rq, np.zeros_like(Rq), np.zeros_like(Rq)
-        rdofs = self._rd[e + self.n0]
-        s = xi * h
-        Ke, Ne = element_stiffness(h), element_mass(h)
-        W = Ne[1] - s[..., None] * Ne[0] + _moment_kernel(xi, h)  # (..., 4)
-        ins = inside[..., None]
-        kb = (b.EI * (Ke[1] - s[..., None] * Ke[0]) + t.kf * W) * ins
-        Rq = self._dense(bd, kb) + self._dense(rdofs, -t.kf * W * ins)
-        Rqd = self._dense(bd, (t.cf + b.damping) * W * ins) + self._dense(rdofs, -t.cf * W * ins)
-        Rqdd = self._dense(bd, b.mass * W * ins)
-        return Rq, Rqd, Rqdd
+        props = dict(EI=b.EI, mass=b.mass, damping=b.damping, kf=t.kf, cf=t.cf)
+        return consistent_moment_rows(self, bd, self._rd[e + self.n0], xi, h, inside, props)
+
+
+def _element_rows(fn, h, rows):
+    """Rows ``rows`` of the element matrix ``fn(h)`` for a scalar ``h`` [m] (shape (len(rows), 4)), or for
+    every entry of an array ``h`` (shape ``h.shape + (len(rows), 4)``)."""
+    if np.ndim(h) == 0:
+        return fn(h)[rows]
+    hu, inv = np.unique(np.asarray(h, float), return_inverse=True)
+    return np.stack([fn(v) for v in hu])[inv.reshape(np.shape(h))][..., rows, :]
+
+
+def consistent_moment_rows(mesh, bd, rdofs, xi, h, inside, props):
+    """Rows of the ``"consistent"`` (element-equilibrium) bending-moment recovery (module docstring).
+
+    Parameters
+    ----------
+    mesh : HermiteMesh
+        Supplies ``_dense`` (and ``nB``).
+    bd, rdofs : ndarray of int, shape ``lead + (4,)``
+        DOFs of the bridge element at each point and of the rail element above it.
+    xi : ndarray, shape ``lead``
+        Local coordinate in the element.
+    h : float or ndarray of shape ``lead``
+        Element length [m].
+    inside : ndarray of bool, shape ``lead``
+        Whether the point is on a deck (rows zero otherwise).
+    props : dict
+        ``EI`` [N m²], ``mass`` [kg/m], ``damping`` [N s/m²] of the bridge and the bed's ``kf`` [N/m²],
+        ``cf`` [N s/m²] at each point: floats or arrays of shape ``lead``.
+
+    Returns
+    -------
+    Rq, Rqd, Rqdd : ndarray, shape ``lead + (nB,)``
+        ``M_b = Rq @ u_T + Rqd @ u̇_T + Rqdd @ ü_T`` [N m].
+    """
+    col = lambda v: v if np.ndim(v) == 0 else np.asarray(v)[..., None]  # noqa: E731
+    EI, mass, damping, kf, cf = (col(props[k]) for k in ("EI", "mass", "damping", "kf", "cf"))
+    s = xi * h
+    Ke, Ne = _element_rows(element_stiffness, h, [0, 1]), _element_rows(element_mass, h, [0, 1])
+    W = Ne[..., 1, :] - s[..., None] * Ne[..., 0, :] + _moment_kernel(xi, h)  # (..., 4)
+    ins = inside[..., None]
+    kb = (EI * (Ke[..., 1, :] - s[..., None] * Ke[..., 0, :]) + kf * W) * ins
+    Rq = mesh._dense(bd, kb) + mesh._dense(rdofs, -kf * W * ins)
+    Rqd = mesh._dense(bd, (cf + damping) * W * ins) + mesh._dense(rdofs, -cf * W * ins)
+    Rqdd = mesh._dense(bd, mass * W * ins)
+    return Rq, Rqd, Rqdd
 
 
 # --------------------------------------------------------------------------- solver
@@ -529,6 +605,15 @@ class FESolver:
         self.h = self.fe.h
         self.moment = moment
         CMSSolver._setup_train(self, irregularity, irregularity_ramp, self.fe.nB)
+        self._setup_track()
+
+    def _setup_track(self):
+        """Track factors (Newmark's ``A_T``, Green's columns), train blocks, initial state.
+
+        Needs ``fe`` (an FE track model with ``nB``, ``rail_dof``, ``M``, ``C``, ``K``, ``h_min``) and the
+        train attributes of ``CMSSolver._setup_train``; shared with the line solver
+        (:class:`ttb_env.solver.fem_line.FELineSolver`).
+        """
         a0, a1 = self._a[:2]
         fe = self.fe
         self._rail_free = np.unique(fe.rail_dof[fe.rail_dof >= 0])
@@ -541,13 +626,14 @@ class FESolver:
         self._chol_static = self._Y_static = None
         self._mrows = {}
         self._build_train_blocks()
-        if np.any(self._m_a > 0) and self.speed > 0 and self.h / (self.speed * self.dt) < MIN_STEPS_PER_ELEMENT:
-            warnings.warn(f"FESolver: with axle mass an axle crosses an element of h = {self.h:g} m in "
-                          f"{self.h / (self.speed * self.dt):.3g} < {MIN_STEPS_PER_ELEMENT} time steps; the "
+        h = fe.h_min
+        if np.any(self._m_a > 0) and self.speed > 0 and h / (self.speed * self.dt) < MIN_STEPS_PER_ELEMENT:
+            warnings.warn(f"{type(self).__name__}: with axle mass an axle crosses an element of h = {h:g} m in "
+                          f"{h / (self.speed * self.dt):.3g} < {MIN_STEPS_PER_ELEMENT} time steps; the "
                           f"moving-mass term m_a v² N'' (the Hermite rail curvature jumps at the nodes) is then "
                           f"under-resolved (bridge peaks off by ~0.1-1.5 %): use dt <= "
-                          f"{self.h / (MIN_STEPS_PER_ELEMENT * self.speed):.3g} s or a larger h", RuntimeWarning,
-                          stacklevel=2)
+                          f"{h / (MIN_STEPS_PER_ELEMENT * self.speed):.3g} s or a larger h", RuntimeWarning,
+                          stacklevel=3)
         self.reset()
 
     # ---------------------------------------------------------------- axle kinematics

@@ -347,9 +347,8 @@ class BatchedCMSSolver:
         self.N = N = int(n_envs)
         self.scenario = sc = scenario
         sp = sc.solver
-        if track_model is None:
-            track_model = TrackBridgeModel(sc.bridge, sc.track, sp.mb, sp.mr, sp.n_quad)
-        self.tb = tb = track_model
+        self._setup_track_model(track_model)
+        tb = self.tb
         if not (np.isfinite(irregularity_ramp) and irregularity_ramp >= 0):
             raise ValueError(f"irregularity_ramp = {irregularity_ramp!r} is invalid: valid range is [0, inf) [s]")
         self.ramp = float(irregularity_ramp)
@@ -364,13 +363,11 @@ class BatchedCMSSolver:
         self.Ni, self.Na = self.Nv * veh.n_i, self.Nv * veh.n_a
         self.n = self.nB + self.Ni
         self.d = np.array(sc.train.axle_distances)
-        lb, l0 = sc.bridge.lb, sc.track.l0
-        self.window = (0.0, lb) if sp.window == "bridge" else (-l0, lb + l0)
+        self.window = sc.axle_window
         self.initial = sp.initial
         self.m_a = veh.m_a.copy()
         self._massive = bool(np.any(self.m_a))
-        self.table = ShapeTable.for_model(tb, shape_dx)
-        self._prepare_track()
+        self._setup_track(shape_dx)
         self.irr = _SplineTable(N)
         self.speed = np.full(N, float(sc.speed))
         self.x0 = np.full(N, float(sc.x0))
@@ -399,6 +396,23 @@ class BatchedCMSSolver:
         self.reset()
 
     # ---------------------------------------------------------------- set-up
+
+    def _setup_track_model(self, track_model):
+        """The track model (``self.tb``): the given one or the scenario's."""
+        sc = self.scenario
+        if track_model is None:
+            sp = sc.solver
+            track_model = TrackBridgeModel(sc.bridge, sc.track, sp.mb, sp.mr, sp.n_quad)
+        self.tb = track_model
+
+    def _setup_track(self, shape_dx):
+        """The shape table and the track solve's maps."""
+        self.table = ShapeTable.for_model(self.tb, shape_dx)
+        self._prepare_track()
+
+    def _edges(self):
+        """Positions [m] where the rows jump (an axle on either side of one is not at a canonical start)."""
+        return np.array([*self.window, self.table.lo, self.table.hi])
 
     def _t_start(self, v, x0):
         if self.scenario.solver.window == "bridge" and v > 0 and x0 < 0:
@@ -594,10 +608,12 @@ class BatchedCMSSolver:
         out["fa0"] = blk["fa0"][idx].reshape(E, -1)
         return out
 
-    def _system(self, rows, V, static=False):
-        """Dense ``M, C, K, f`` (or the static ``K, f``) of Eq. (30) for each env, shapes (E, n, n), (E, n)."""
+    def _system(self, rows, V, static=False, tb=None):
+        """Dense ``M, C, K, f`` (or the static ``K, f``) of Eq. (30) for each env, shapes (E, n, n), (E, n)
+        (``tb``: the track model, default ``self.tb``)."""
         G, Gd, Gdd, r, rd, rdd = rows[:6]
-        tb, nB, n = self.tb, self.nB, self.n
+        tb = self.tb if tb is None else tb
+        nB, n = self.nB, self.n
         E = G.shape[0]
         ma = np.tile(self.m_a, self.Nv)
         Gt = np.swapaxes(G, -1, -2)
@@ -711,7 +727,7 @@ class BatchedCMSSolver:
             return None
         x = (x0 + self.speed[idx] * self.t_start[idx])[:, None] - self.d   # axle_positions(0, idx), (E, Na)
         canon = c[0] - self.d
-        edges = np.array([*self.window, self.table.lo, self.table.hi])
+        edges = self._edges()
         xe, ce = x[..., None], canon[:, None]
         if (np.abs(x - canon).max() > 1e-9 or np.any((xe >= edges) != (ce >= edges))
                 or np.any((xe <= edges) != (ce <= edges))):

@@ -39,6 +39,9 @@ class LineSolver(CMSSolver):
     model : LineTrackModel, optional
         Reuse the spans' blocks and configurations of an earlier solver of the same scenario
         (they do not depend on speed, train position or irregularity).
+    switch_every : int, optional
+        The spans in the model change only at steps that are multiples of it (the configuration the
+        train needs at the end of that block of steps); 1 = at any step.
 
     Attributes
     ----------
@@ -53,12 +56,15 @@ class LineSolver(CMSSolver):
     """
 
     def __init__(self, scenario: LineScenario, irregularity=None, irregularity_ramp: float = 0.0,
-                 model: LineTrackModel | None = None):
+                 model: LineTrackModel | None = None, switch_every: int = 1):
         if not isinstance(scenario, LineScenario):
             raise ValueError(f"LineSolver: scenario = {scenario!r} is invalid: valid is a LineScenario")
         if model is not None and model.scenario is not scenario and not _same_track(model.scenario, scenario):
             raise ValueError("LineSolver: model is invalid: valid is a LineTrackModel of the same line, rail model, "
                              "mb, mr, n_quad, train length, lead and trail")
+        if isinstance(switch_every, bool) or not isinstance(switch_every, (int, np.integer)) or switch_every < 1:
+            raise ValueError(f"switch_every = {switch_every!r} is invalid: valid range is integers >= 1")
+        self.switch_every = int(switch_every)
         self.scenario = scenario
         self.model = model or LineTrackModel(scenario)
         self._key = None
@@ -103,10 +109,12 @@ class LineSolver(CMSSolver):
     def step(self, n_steps: int = 1):
         """Advance ``n_steps`` Newmark steps of ``dt``, changing the spans in the model where the train
         position asks for it (before the step that reaches the new position); returns ``self``."""
+        m = self.switch_every
         for _ in range(int(n_steps)):
-            key = self.model.active_key(self.front(self.step_index + 1))
-            if key != self._key:
-                self._switch(key)
+            if self.step_index % m == 0:
+                key = self.model.active_key(self.front(self.step_index + m))
+                if key != self._key:
+                    self._switch(key)
             super().step(1)
         return self
 

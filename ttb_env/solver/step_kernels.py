@@ -71,22 +71,9 @@ def _nb_keep(buf):
 
 
 @jit()
-def _nb_rows(e, k, state, const, table, irr, want_z, work):
-    """Axle rows of env ``e`` at its step ``k``: ``G = S(x_a)``, ``Gd = v S'``, ``Gdd = v^2 S''`` (Na, nB)
-    by quintic Hermite interpolation of the shape table ``D`` (zero outside the window), ``Z = (A0^{-1}
-    S^T)^T`` from ``Zn`` if ``want_z``, and the irregularity ``r, rd, rdd`` [m, m/s, m/s^2] under the
-    axles from its spline (with the fade-in factor); ``wt`` (Na, 6), ``node`` (Na,) scratch."""
-    q, qd, qdd, step_index, speed, x0, t_start = state
-    d, dt, a, ramp, wlo, whi = const
-    D, Zn, tx, th, l0, lb, hL, hB, nL, nBr = table
-    irrC, irrxb, irrn, irrx0, irrh, irract = irr
-    G, Gd, Gdd, Z, r, rd, rdd, wt, node = work[0], work[1], work[2], work[3], work[5], work[6], work[7], work[24], \
-        work[27]
-    nB = D.shape[2]
-    Na = d.shape[0]
-    n_int = th.shape[0]
-    v = speed[e]
-    t = t_start[e] + dt * k
+def _nb_ramp(e, t, t_start, ramp, irract):
+    """Fade-in factor ``s = sin^2(pi t' / 2T)`` of env ``e``'s irregularity at time ``t`` [s] and its first two
+    time derivatives (zeros without a ramp or an irregularity)."""
     s0 = s1 = sg = 0.0
     if ramp > 0.0 and irract[e]:  # fade-in factor sin^2 of the irregularity and its time derivatives
         tt = t - t_start[e]
@@ -95,66 +82,103 @@ def _nb_rows(e, k, state, const, table, irr, want_z, work):
         s0 = np.sin(om * tau) ** 2
         s1 = om * np.sin(2 * om * tau) if tt < ramp else 0.0
         sg = 2 * om * om * np.cos(2 * om * tau) if tt < ramp else 0.0
+    return s0, s1, sg
+
+
+@jit()
+def _nb_irr_axle(e, ax, x, v, s0, s1, sg, ramp, irr, r, rd, rdd):
+    """Irregularity ``r, r', r''`` [m, m/s, m/s^2] of env ``e`` under axle ``ax`` at ``x`` [m] from its spline
+    (times the fade-in factor ``s0`` and its rates ``s1``, ``sg`` where ``ramp > 0``), into ``r, rd, rdd``."""
+    irrC, irrxb, irrn, irrx0, irrh, irract = irr
+    if irract[e]:
+        m = irrn[e]
+        jj = int(np.floor((x - irrx0[e]) / irrh[e]))
+        if jj < 0:
+            jj = 0
+        elif jj > m - 1:
+            jj = m - 1
+        for _ in range(3):
+            if x < irrxb[e, jj] and jj > 0:
+                jj -= 1
+            elif x >= irrxb[e, jj + 1] and jj < m - 1:
+                jj += 1
+        sl = x - irrxb[e, jj]
+        c3, c2, c1, c0 = irrC[e, jj, 0], irrC[e, jj, 1], irrC[e, jj, 2], irrC[e, jj, 3]
+        s2 = sl * sl
+        rv = c0 + c1 * sl + c2 * s2 + c3 * (s2 * sl)
+        r1 = v * (c1 + c2 * sl * 2.0 + c3 * s2 * 3.0)
+        r2 = v * v * (c2 * 2.0 + c3 * sl * 6.0)
+        if ramp > 0.0:
+            r[ax] = s0 * rv
+            rd[ax] = s0 * r1 + s1 * rv
+            rdd[ax] = s0 * r2 + 2 * s1 * r1 + sg * rv
+        else:
+            r[ax] = rv
+            rd[ax] = r1
+            rdd[ax] = r2
+    else:
+        r[ax] = 0.0
+        rd[ax] = 0.0
+        rdd[ax] = 0.0
+
+
+@jit()
+def _nb_hermite_at(x, on, l0, lb, hL, hB, nL, nBr, tx, th, wt):
+    """Interval ``i`` (returned) of ``x`` [m] in a shape table's grid (``nL`` intervals of ``hL`` on ``[-l0, 0]``,
+    ``nBr`` of ``hB`` on ``[0, lb]``, ``nL`` of ``hL`` on ``[lb, lb + l0]``; nodes ``tx``, lengths ``th``) and its
+    quintic Hermite weights times ``on`` into ``wt`` (6,) (:func:`~ttb_env.solver.batched.hermite_weights`)."""
+    n_int = th.shape[0]
+    if x < 0.0:
+        f = (x + l0) / hL
+    elif x < lb:
+        f = nL + x / hB
+    else:
+        f = nL + nBr + (x - lb) / hL
+    i = int(np.floor(f))
+    if i < 0:
+        i = 0
+    elif i > n_int - 1:
+        i = n_int - 1
+    h = th[i]
+    tl = (x - tx[i]) / h
+    t2 = tl * tl
+    t3 = t2 * tl
+    t4 = t3 * tl
+    t5 = t4 * tl
+    wt[0] = on * (1.0 - 10.0 * t3 + 15.0 * t4 - 6.0 * t5)
+    wt[1] = on * (h * (tl - 6.0 * t3 + 8.0 * t4 - 3.0 * t5))
+    wt[2] = on * (h * h * 0.5 * (t2 - 3.0 * t3 + 3.0 * t4 - t5))
+    wt[3] = on * (10.0 * t3 - 15.0 * t4 + 6.0 * t5)
+    wt[4] = on * (h * (-4.0 * t3 + 7.0 * t4 - 3.0 * t5))
+    wt[5] = on * (h * h * 0.5 * (t3 - 2.0 * t4 + t5))
+    return i
+
+
+@jit()
+def _nb_rows(e, k, state, const, table, irr, want_z, work):
+    """Axle rows of env ``e`` at its step ``k``: ``G = S(x_a)``, ``Gd = v S'``, ``Gdd = v^2 S''`` (Na, nB)
+    by quintic Hermite interpolation of the shape table ``D`` (zero outside the window), ``Z = (A0^{-1}
+    S^T)^T`` from ``Zn`` if ``want_z``, and the irregularity ``r, rd, rdd`` [m, m/s, m/s^2] under the
+    axles from its spline (with the fade-in factor); ``wt`` (Na, 6), ``node`` (Na,) scratch."""
+    q, qd, qdd, step_index, speed, x0, t_start = state
+    d, dt, a, ramp, wlo, whi = const
+    D, Zn, tx, th, l0, lb, hL, hB, nL, nBr = table
+    irract = irr[5]
+    G, Gd, Gdd, Z, r, rd, rdd, wt, node = work[0], work[1], work[2], work[3], work[5], work[6], work[7], work[24], \
+        work[27]
+    nB = D.shape[2]
+    Na = d.shape[0]
+    v = speed[e]
+    t = t_start[e] + dt * k
+    s0, s1, sg = _nb_ramp(e, t, t_start, ramp, irract)
     # (two passes: first the scalar work of every axle (node, Hermite weights, irregularity), whose
     # iterations are independent, then the interpolation of the rows, vectorised over the track DOFs)
     vv = v * v
     for ax in range(Na):
         x = x0[e] + v * t - d[ax]
-        if x < 0.0:
-            f = (x + l0) / hL
-        elif x < lb:
-            f = nL + x / hB
-        else:
-            f = nL + nBr + (x - lb) / hL
-        i = int(np.floor(f))
-        if i < 0:
-            i = 0
-        elif i > n_int - 1:
-            i = n_int - 1
-        h = th[i]
-        tl = (x - tx[i]) / h
-        t2 = tl * tl
-        t3 = t2 * tl
-        t4 = t3 * tl
-        t5 = t4 * tl
         on = 1.0 if (x >= wlo and x <= whi and x >= -l0 and x <= lb + l0) else 0.0
-        node[ax] = i
-        wt[ax, 0] = on * (1.0 - 10.0 * t3 + 15.0 * t4 - 6.0 * t5)
-        wt[ax, 1] = on * (h * (tl - 6.0 * t3 + 8.0 * t4 - 3.0 * t5))
-        wt[ax, 2] = on * (h * h * 0.5 * (t2 - 3.0 * t3 + 3.0 * t4 - t5))
-        wt[ax, 3] = on * (10.0 * t3 - 15.0 * t4 + 6.0 * t5)
-        wt[ax, 4] = on * (h * (-4.0 * t3 + 7.0 * t4 - 3.0 * t5))
-        wt[ax, 5] = on * (h * h * 0.5 * (t3 - 2.0 * t4 + t5))
-        if irract[e]:
-            m = irrn[e]
-            jj = int(np.floor((x - irrx0[e]) / irrh[e]))
-            if jj < 0:
-                jj = 0
-            elif jj > m - 1:
-                jj = m - 1
-            for _ in range(3):
-                if x < irrxb[e, jj] and jj > 0:
-                    jj -= 1
-                elif x >= irrxb[e, jj + 1] and jj < m - 1:
-                    jj += 1
-            sl = x - irrxb[e, jj]
-            c3, c2, c1, c0 = irrC[e, jj, 0], irrC[e, jj, 1], irrC[e, jj, 2], irrC[e, jj, 3]
-            s2 = sl * sl
-            rv = c0 + c1 * sl + c2 * s2 + c3 * (s2 * sl)
-            r1 = v * (c1 + c2 * sl * 2.0 + c3 * s2 * 3.0)
-            r2 = v * v * (c2 * 2.0 + c3 * sl * 6.0)
-            if ramp > 0.0:
-                r[ax] = s0 * rv
-                rd[ax] = s0 * r1 + s1 * rv
-                rdd[ax] = s0 * r2 + 2 * s1 * r1 + sg * rv
-            else:
-                r[ax] = rv
-                rd[ax] = r1
-                rdd[ax] = r2
-        else:
-            r[ax] = 0.0
-            rd[ax] = 0.0
-            rdd[ax] = 0.0
+        node[ax] = _nb_hermite_at(x, on, l0, lb, hL, hB, nL, nBr, tx, th, wt[ax])
+        _nb_irr_axle(e, ax, x, v, s0, s1, sg, ramp, irr, r, rd, rdd)
     for ax in range(Na):
         i = node[ax]
         w0, w1, w2, w3, w4, w5 = wt[ax, 0], wt[ax, 1], wt[ax, 2], wt[ax, 3], wt[ax, 4], wt[ax, 5]
@@ -183,13 +207,25 @@ def _nb_env_step(e, s, work, state, const, table, track, veh, irr, outs):
     window), ``table`` (the shape table and its grid), ``track`` (the track solve's maps), ``veh`` (the vehicle
     blocks), ``irr`` (the irregularity splines), ``outs = (cout, want_c, qout, want_q, aout, want_a, xout,
     want_x)`` (optional histories of contact forces, states, accelerations and axle states)."""
-    q, qd, qdd, step_index, speed, x0, t_start = state
-    d, dt, a, ramp, wlo, whi = const
-    D, Zn, tx, th, l0, lb, hL, hB, nL, nBr = table
+    step_index = state[3]
+    k = step_index[e] + 1
+    step_index[e] = k  # (read only above; set here so that the truncated copies of profile_env advance too)
+    # ---- axle rows by quintic Hermite interpolation, irregularity by its spline
+    _nb_rows(e, k, state, const, table, irr, not track[2], work)
+    _nb_env_solve(e, s, work, state, const, track, veh, outs)
+
+
+@jit()
+def _nb_env_solve(e, s, work, state, const, track, veh, outs):
+    """The Newmark step of env ``e`` given its axle rows ``G, G', G'', Z`` and irregularity ``r, r', r''`` in
+    ``work`` at the new step (the rest of :func:`_nb_env_step`, shared with the line's step): predictors,
+    elimination of the vehicle DOFs, the track solve, back-substitution, update, histories and contact."""
+    q, qd, qdd = state[0], state[1], state[2]
+    d, dt, a = const[0], const[1], const[2]
     T_M, T_C, direct, TR, arrow, AR, BB, RR = track
     Mi, m_a, Kii, Kia, Kaa, Cii, Cia, Caa, fi0, fa0, Aii_inv, Rm, RAi, Wg, Wgd = veh
     cout, want_c, qout, want_q, aout, want_a, xout, want_x = outs
-    nB = D.shape[2]
+    nB = work[0].shape[1]
     Na = d.shape[0]
     Nv = Kii.shape[1]
     ni = Kii.shape[2]
@@ -198,10 +234,6 @@ def _nb_env_step(e, s, work, state, const, table, track, veh, irr, outs):
     a0, a1, a2, a3, a4, a5 = a[0], a[1], a[2], a[3], a[4], a[5]
     G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt, \
         Aeff, ZT, node, perm, tmp = work
-    k = step_index[e] + 1
-    step_index[e] = k  # (read only above; set here so that the truncated copies of profile_env advance too)
-    # ---- axle rows by quintic Hermite interpolation, irregularity by its spline
-    _nb_rows(e, k, state, const, table, irr, not direct, work)
     # ---- Newmark predictors
     for j in range(n):
         u[j] = a0 * q[e, j] + a2 * qd[e, j] + a3 * qdd[e, j]

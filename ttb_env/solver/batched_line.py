@@ -1,0 +1,297 @@
+"""Batched (and compiled) solver of trains over a line with the ring rail (method.md §9).
+
+:class:`BatchedLineSolver` is :class:`~ttb_env.solver.batched.BatchedCMSSolver` on the track model of a
+line (:class:`~ttb_env.physics.line_track.LineTrackModel`, ``rail = "ring"``): ``N`` envs over the same
+line, each in its own *configuration* (the spans in the model near its train).  Every configuration of
+the line is known in advance (the spans' entry and exit positions), so its matrices and arrow blocks are
+built once; each env carries the index of its configuration.  The compiled step
+(:mod:`ttb_env.solver.line_kernels`) evaluates the ring's columns by recurrence, the spans' ``psi`` by
+the tables of their span types and ``Z = A0^{-1} G^T`` by the configuration's arrow structure.
+
+Configurations change only at the steps that are multiples of ``switch_every`` (the control interval
+in the environments), as in :class:`~ttb_env.solver.line.LineSolver` with the same ``switch_every``: the
+configuration chosen is the one the train needs at the end of the block, the slots that change owner
+are zeroed and the accelerations made consistent with the new equations (a dense solve, in Python:
+a switch is rare).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..jit import numba as _numba
+from ..line import LineScenario
+from ..physics.line_track import LineTrackModel
+from .batched import BatchedCMSSolver, ShapeTable
+from .line_kernels import _nb_line_steps, _nb_line_steps_par
+from .newmark import initial_acceleration
+
+__all__ = ["BatchedLineSolver", "line_keys"]
+
+
+def line_keys(model: LineTrackModel) -> list:
+    """Every configuration key of the line, in the order the train meets them."""
+    xs = sorted(set(model._on) | {x + 1e-6 for x in model._off})
+    keys = [model.active_key(-math.inf)]
+    for x in xs:
+        k = model.active_key(x)
+        if k != keys[-1]:
+            keys.append(k)
+    return keys
+
+
+class _PsiModel:
+    """The ``psi`` of one span type as a track model of :class:`ShapeTable` (grid on ``[-L_psi, lb + L_psi]``)."""
+
+    def __init__(self, span):
+        self.span = span
+        self.lb, self.l0 = span.bridge.lb, span.psi.l0
+        self.nB = span.modes.mb
+
+    def shape_rail_derivatives(self, x, nus):
+        return [self.span.psi(x, nu) for nu in nus]
+
+
+class BatchedLineSolver(BatchedCMSSolver):
+    """``N`` trains over one line (ring rail), stepped together by the compiled kernel.
+
+    Parameters
+    ----------
+    scenario : LineScenario
+        Line (``rail = "ring"``), train, default speed and start, solver settings.
+    n_envs : int
+    model : LineTrackModel, optional
+        Reuse an existing model of the same scenario (its configurations are cached there).
+    irregularity_ramp : float
+        Fade-in time of the irregularity [s].
+    shape_dx : float
+        Largest node spacing of the ``psi`` tables [m].
+    parallel : bool
+        Spread the envs over numba's threads.
+    switch_every : int
+        Configurations change only at steps that are multiples of it.
+
+    Attributes
+    ----------
+    cfg : ndarray (N,) of int
+        Each env's configuration (an index into :attr:`keys`).
+    keys, configs : list
+        Every configuration of the line (keys ``(j0, j1 + 1)``) and its
+        :class:`~ttb_env.physics.line_track.LineConfiguration`.
+    switches : ndarray (N,) of int
+        Configuration changes of each env since its reset.
+    """
+
+    def __init__(self, scenario: LineScenario, n_envs: int, model: LineTrackModel | None = None,
+                 irregularity_ramp: float = 0.0, shape_dx: float = 0.1, parallel: bool = False,
+                 switch_every: int = 1):
+        if not isinstance(scenario, LineScenario) or scenario.rail != "ring":
+            raise ValueError(f"BatchedLineSolver: scenario = {scenario!r} is invalid: valid is a LineScenario "
+                             f"with rail = 'ring'")
+        if isinstance(switch_every, bool) or not isinstance(switch_every, (int, np.integer)) or switch_every < 1:
+            raise ValueError(f"switch_every = {switch_every!r} is invalid: valid range is integers >= 1")
+        self.model = model or LineTrackModel(scenario)
+        self.switch_every = int(switch_every)
+        self._n_envs = int(n_envs)
+        super().__init__(scenario, n_envs, None, irregularity_ramp, shape_dx, parallel, "woodbury")
+
+    # ---------------------------------------------------------------- set-up
+
+    def _setup_track_model(self, track_model):
+        m = self.model
+        self.keys = line_keys(m)
+        self.key_index = {k: i for i, k in enumerate(self.keys)}
+        self.configs = [m.configuration(k) for k in self.keys]
+        c0 = self.key_index[m.active_key(self.scenario.x0)]
+        self.cfg = np.full(self._n_envs, c0, np.int64)
+        self.switches = np.zeros(self._n_envs, np.int64)
+        self.tb = self.configs[c0]
+
+    def _setup_track(self, shape_dx):
+        a0, a1 = self._a[:2]
+        m, mbt, mr = self.model, self.tb.mb, self.tb.mr
+        n_cfg = len(self.configs)
+        self.AR = np.zeros((n_cfg, 3, mbt, mr))
+        self.BB = np.zeros((n_cfg, 3, mbt, mbt))
+        self.RR = np.zeros((n_cfg, 3, mr))
+        self.A0_invs = np.zeros((n_cfg, mbt + mr, mbt + mr))
+        for c, tb in enumerate(self.configs):
+            A0 = tb.K_B + a0 * tb.M_B + a1 * tb.C_B
+            d_inv = 1.0 / np.diag(A0)[mbt:]
+            A_br = A0[:mbt, mbt:]
+            S_inv = np.linalg.inv(A0[:mbt, :mbt] - (A_br * d_inv) @ A_br.T)
+            self.AR[c] = np.stack([tb.M_B[:mbt, mbt:], tb.C_B[:mbt, mbt:], A_br])
+            self.BB[c] = np.stack([tb.M_B[:mbt, :mbt], tb.C_B[:mbt, :mbt], S_inv])
+            self.RR[c] = np.stack([np.diag(tb.M_B)[mbt:], np.diag(tb.C_B)[mbt:], d_inv])
+            self.A0_invs[c] = np.linalg.inv(A0)
+        self.arrow, self.direct = True, False
+        self.T_M = self.T_C = np.zeros((1, 1))
+        self.TR = np.zeros((1, 1, 1))
+        # span types: one psi table per distinct span
+        types, stype = [], []
+        for s in m.spans:
+            for ti, t in enumerate(types):
+                if t.tb.span.bridge.same_span(s.bridge) and t.tb.span.psi.l0 == s.psi.l0:
+                    stype.append(ti)
+                    break
+            else:
+                types.append(ShapeTable(_PsiModel(s), shape_dx))
+                stype.append(len(types) - 1)
+        nn = max((t.x.size for t in types), default=2)
+        mbs = m.mb_span
+        nT = max(1, len(types))
+        self.Dpsi = np.zeros((nT, nn, 5, mbs))
+        self.px = np.zeros((nT, nn))
+        self.ph = np.ones((nT, nn - 1))
+        self.pseg = np.zeros((nT, 6))
+        for ti, t in enumerate(types):
+            k = t.x.size
+            self.Dpsi[ti, :k] = t.D
+            self.px[ti, :k] = t.x
+            self.ph[ti, :k - 1] = t.h
+            self.pseg[ti] = (t.tb.l0, t.tb.lb, t.hL, t.hB, t.nL, t.nBr)
+        self.psi_tables = types
+        self.sxs = np.array([s.xs for s in m.spans], float)
+        self.stype = np.array(stype, np.int64)
+        self.scol = np.array([m.slot(s.j).start for s in m.spans], np.int64)
+        if not m.spans:  # (arrays of one unused span: the kernel's loops over spans stay empty)
+            self.sxs, self.stype, self.scol = np.zeros(1), np.zeros(1, np.int64), np.zeros(1, np.int64)
+        self.cj0 = np.array([k[0] for k in self.keys], np.int64)
+        self.cj1 = np.array([k[1] for k in self.keys], np.int64)
+        ring = m.phi_r
+        self.rk, self.ramp_ = ring.k.copy(), ring._amp.copy()
+        self.rsin = ring._sin.astype(np.int64)
+        self.table = None
+
+    def _edges(self):
+        return np.array(self.window)
+
+    # ---------------------------------------------------------------- rows (exact shapes, Python side)
+
+    def _shape_rows(self, x, c=None):
+        """``S, S', S''`` (exact shapes) and ``Z = (A0^{-1} S^T)^T`` of configuration ``c`` (default: that of
+        ``self.tb``) at ``x`` [m], zero off the line; each ``x.shape + (nB,)``."""
+        tb = self.tb if c is None else self.configs[c]
+        c = self.configs.index(tb) if c is None else c
+        lo, hi = self.window
+        on = ((x >= lo) & (x <= hi)).astype(float)[..., None]
+        S = [on * a for a in tb.shape_rail_derivatives(x, (0, 1, 2))]
+        Z = S[0] @ self.A0_invs[c].T
+        return S[0], S[1], S[2], Z
+
+    def rows(self, step_index=None, idx=None):
+        """As :meth:`BatchedCMSSolver.rows`, each env in its configuration (exact shapes)."""
+        envs = np.arange(self.N) if idx is None else np.atleast_1d(np.asarray(idx, np.intp))
+        k = self.step_index[envs] if step_index is None else np.broadcast_to(step_index, envs.shape)
+        t = self.t_start[envs] + self.dt * k
+        x = self.x0[envs][:, None] + self.speed[envs][:, None] * t[:, None] - self.d
+        out = [np.zeros((len(envs), self.Na, self.nB)) for _ in range(4)]
+        for c in np.unique(self.cfg[envs]):
+            sel = self.cfg[envs] == c
+            for o, a in zip(out, self._shape_rows(x[sel], int(c))):
+                o[sel] = a
+        v = self.speed[envs][:, None, None]
+        r, rd, rdd = self._irregularity(x, t, envs)
+        return out[0], v * out[1], v * v * out[2], r, rd, rdd, out[3]
+
+    # ---------------------------------------------------------------- configurations
+
+    def _key_at(self, e, k):
+        """Configuration index env ``e`` needs for the block of steps from ``k``."""
+        x = self.x0[e] + self.speed[e] * (self.t_start[e] + self.dt * (k + self.switch_every))
+        return self.key_index[self.model.active_key(x)]
+
+    def switch(self, idx=None):
+        """Change the configuration of envs ``idx`` (default all) that are at a block start and need another:
+        zero the slots that change owner, keep the rest of the state, solve Eq. (30) for ``q''``.
+        Returns the envs switched."""
+        idx = np.arange(self.N) if idx is None else np.atleast_1d(np.asarray(idx, np.intp))
+        done = []
+        for e in idx:
+            k = int(self.step_index[e])
+            if k % self.switch_every:
+                continue
+            c = self._key_at(e, k)
+            if c == self.cfg[e]:
+                continue
+            old, new = set(self.configs[self.cfg[e]].active), set(self.configs[c].active)
+            for j in old ^ new:
+                sl = self.model.slot(j)
+                self.q[e, sl] = self.qd[e, sl] = self.qdd[e, sl] = 0.0
+            self.cfg[e] = c
+            self.switches[e] += 1
+            done.append(e)
+        if done:
+            self._consistent_accelerations(np.array(done))
+        return done
+
+    def _consistent_accelerations(self, idx):
+        """``q''`` of envs ``idx`` from Eq. (30) at their current step, each in its configuration."""
+        V = self._dense_vehicle(idx)
+        rows = self.rows(idx=idx)
+        for i, e in enumerate(idx):
+            one = tuple(a[i:i + 1] for a in rows[:6])
+            M, C, K, f = self._system(one, {k: v[i:i + 1] for k, v in V.items()}, tb=self.configs[self.cfg[e]])
+            self.qdd[e] = initial_acceleration(M[0], C[0], K[0], f[0], self.q[e], self.qd[e])
+        self._rows_cache = self._rows_idx_cache = None
+
+    def reset(self, idx=None, speed=None, x0=None, **kw):
+        """As :meth:`BatchedCMSSolver.reset`; each env starts in the configuration of its start position."""
+        idx_ = np.arange(self.N) if idx is None else np.atleast_1d(np.asarray(idx, np.intp))
+        if x0 is not None:
+            self.x0[idx_] = np.broadcast_to(np.asarray(x0, float), idx_.shape)
+        if speed is not None:
+            self.speed[idx_] = np.broadcast_to(np.asarray(speed, float), idx_.shape)
+        cfg = np.array([self.key_index[self.model.active_key(self.x0[e])] for e in idx_], np.int64)
+        self.switches[idx_] = 0
+        for c in np.unique(cfg):
+            sel = idx_[cfg == c]
+            self.cfg[sel] = c
+            self.tb = self.configs[c]
+            super().reset(sel, speed=None, x0=None, **kw)
+        return self
+
+    # ---------------------------------------------------------------- stepping
+
+    def step(self, n_steps: int = 1, contact_out=None, **hist):
+        """Advance every env ``n_steps`` Newmark steps, switching configurations at block starts."""
+        if contact_out is not None or hist:
+            raise ValueError("BatchedLineSolver.step: histories are not supported; step and read instead")
+        left = int(n_steps)
+        m = self.switch_every
+        while left > 0:
+            self.switch()
+            todo = min(left, int((m - self.step_index % m).min()))
+            fn = _nb_line_steps_par if (self.parallel and self.N > 1 and _numba.get_num_threads() > 1) \
+                else _nb_line_steps
+            fn(*self.kernel_args(todo))
+            left -= todo
+        self._rows_cache = None
+        return self
+
+    def kernel_args(self, n_steps, contact_out=None, q_out=None, qdd_out=None, axle_out=None):
+        """The arguments of :func:`~ttb_env.solver.line_kernels._nb_line_steps` (no histories)."""
+        irr, blk = self.irr, self._blocks
+        dummy = np.zeros((1, 1, 1))
+        state = (self.q, self.qd, self.qdd, self.step_index, self.speed, self.x0, self.t_start)
+        const = (self.d, self.dt, np.array(self._a), self.ramp, self.window[0], self.window[1])
+        line = (self.cfg, float(self.model.phi_r.P), self.rk, self.ramp_, self.rsin, self.sxs, self.stype,
+                self.scol, self.Dpsi, self.px, self.ph, self.pseg, self.cj0, self.cj1)
+        tracks = (self.AR, self.BB, self.RR)
+        veh = (self.vehicle.M_i, self.m_a) + tuple(blk[n] for n in ("Kii", "Kia", "Kaa", "Cii", "Cia", "Caa", "fi0",
+                                                                   "fa0", "Aii_inv", "R", "RAi", "Wg", "Wgd"))
+        irrs = (irr.C, irr.xb, irr.n_int, irr.x_first, irr.step, irr.active)
+        outs = (dummy, False, dummy, False, dummy, False, np.zeros((1, 1, 1, 1)), False)
+        return n_steps, state, const, line, tracks, veh, irrs, outs
+
+    def span_displacement(self, e: int, xi: float = 0.5) -> np.ndarray:
+        """Deflection [m] of every span at the fraction ``xi`` of its length for env ``e`` (0 off the model)."""
+        m = self.model
+        out = np.zeros(len(m.spans))
+        for j in self.configs[self.cfg[e]].active:
+            s = m.spans[j]
+            out[j] = s.modes(np.array(xi * s.bridge.lb)) @ self.q[e, m.slot(j)]
+        return out
+

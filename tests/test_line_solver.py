@@ -121,3 +121,28 @@ def test_bad_line_scenarios_are_refused_with_the_parameter_named():
         LineScenario(soft)
     with pytest.raises(ValueError, match=r"LineSolver: scenario = .* is invalid: valid is a LineScenario"):
         LineSolver(Scenario())
+
+
+def test_batched_line_solver_equals_the_line_solver():
+    """The compiled batched step over a line (ring columns by recurrence, psi tables, Z by the arrow blocks,
+    configurations switched at block starts) follows the exact LineSolver with the same switch_every."""
+    from ttb_env.solver.batched_line import BatchedLineSolver
+
+    train = TrainParams(ICE3, 2, ICE3_LEN)
+    line = Line((Track(120.0), *(typical_span(24.0, gap=1.0),) * 3, Track(40.0), typical_span(15.0), Track(120.0)))
+    xs = np.linspace(-50.0, line.length + 50.0, 8001)
+    prof = (xs, _wave(0.0)(xs))
+    sc = LineScenario(line, train=train, speed=60.0, rail="ring", x_start=train.length + 10.0, lead=10.0,
+                      trail=10.0, solver=SolverParams(mb=4, mr=31, dt=1e-3, initial="static"))
+    speeds = (60.0, 85.0)
+    fast = BatchedLineSolver(sc, 2, switch_every=5)
+    fast.reset(speed=np.array(speeds), irregularity=prof)
+    exact = [LineSolver(sc.replace(speed=v), prof, switch_every=5, model=fast.model) for v in speeds]
+    err = 0.0
+    for _ in range(6):
+        fast.step(500)
+        for i, s in enumerate(exact):
+            s.step(500)
+            err = max(err, np.abs(fast.q[i] - s.q).max() / np.abs(s.q).max())
+    assert err <= 1e-9
+    assert list(fast.switches) == [s.switches for s in exact] and min(fast.switches) >= 4

@@ -1,4 +1,4 @@
-"""Finite-element line solver (ttb_env/solver/fem_line.py): mesh, one span = FESolver, statics, convergence, bad input."""
+"""FE line solver (ttb_env/solver/fem_line.py): mesh, one span = FESolver, statics, convergence, bad input."""
 
 import dataclasses
 import math
@@ -22,7 +22,8 @@ def _three_spans(gap: float = 1.0, lb: float = 24.0) -> Line:
 
 def test_mesh_nodes_on_every_boundary_elements_at_most_h_banded_symmetric():
     span = typical_span(15.4, gap=0.7)
-    line = Line((Track(12.3), span, dataclasses.replace(span, gap=0.0), span, Track(11.9)))  # one support shared by two spans
+    shared = dataclasses.replace(span, gap=0.0)  # its right support is the next span's left one
+    line = Line((Track(12.3), span, shared, span, Track(11.9)))
     h = 0.5
     fe = FELineModel(line, h)
     bounds = {0.0, line.length} | {x for p in line.placed for x in (p.x_start, p.x_end, p.x_next)}
@@ -50,14 +51,16 @@ def test_mesh_nodes_on_every_boundary_elements_at_most_h_banded_symmetric():
     # the rail is C1 across a piece boundary (track -> deck), the span's slope jumps from one span to the next
     x = line.placed[1].x_start
     for nu in (0, 1):
-        assert abs((fe.shape_rail(x - 1e-9, nu) - fe.shape_rail(x + 1e-9, nu)) @ u) < 1e-6 * (1 + abs(fe.shape_rail(x, nu) @ u))
+        jump = (fe.shape_rail(x - 1e-9, nu) - fe.shape_rail(x + 1e-9, nu)) @ u
+        assert abs(jump) < 1e-6 * (1 + abs(fe.shape_rail(x, nu) @ u))
 
 
 def test_one_span_line_matrices_equal_the_one_span_fe_model():
     line = line_preset("paper")
     b, tr = line.as_single_span()
     one, fl = FETrackBridgeModel(b, tr, 0.5), FELineModel(line, 0.5)
-    assert one.nB == fl.nB and np.array_equal(one.rail_dof, fl.rail_dof) and np.array_equal(one.bridge_dof, fl.bridge_dof[0])
+    assert one.nB == fl.nB and np.array_equal(one.rail_dof, fl.rail_dof)
+    assert np.array_equal(one.bridge_dof, fl.bridge_dof[0])
     for A, B in ((one.M, fl.M), (one.K, fl.K), (one.C, fl.C)):
         assert abs(A - B).max() <= 1e-14 * abs(A).max()
 
@@ -81,8 +84,9 @@ def test_one_span_line_reproduces_fe_solver():
     for _ in range(5):
         a.step(100)
         c.step(100)
-        for name, fa, fc in (("q", a.q, c.q), ("qdd", a.qdd, c.qdd), ("contact", a.contact_forces(), c.contact_forces()),
-                             ("suspension", a.suspension_state()[0], c.suspension_state()[0])):
+        pairs = (("q", a.q, c.q), ("qdd", a.qdd, c.qdd), ("contact", a.contact_forces(), c.contact_forces()),
+                 ("suspension", a.suspension_state()[0], c.suspension_state()[0]))
+        for name, fa, fc in pairs:
             worst[name] = max(worst.get(name, 0.0), np.abs(fa - fc).max() / np.abs(fc).max())
     assert a.t == c.t and a.step_index == 500
     assert max(worst.values()) <= 1e-10, worst
@@ -165,6 +169,27 @@ def test_peak_midspan_displacement_converges_in_h():
     assert np.allclose(peaks[0], peaks[1], rtol=2e-4, atol=0), peaks
 
 
+def test_steppable_interface_reset_advance_and_suspension():
+    span = typical_span(15.4, gap=0.7)
+    line = Line((Track(12.3), span, span, Track(11.9)))
+    ls = LineScenario(line, TrainParams(SprungMassVehicle(), 2, 24.0), speed=50.0, x_start=30.0,
+                      solver=SolverParams(mb=4, dt=1e-3))
+    s = FELineSolver(ls, h=1.0)
+    assert s.axle_positions(0.1).shape == (4,) and s.axle_positions(0.1)[0] == pytest.approx(35.0)
+    s.step(40)
+    q40 = s.q.copy()
+    z, zd, zdd = s.vehicle_state()
+    assert z.shape == (2, 2) and s.contact_forces().shape == (4,) and s.suspension_state()[0].shape == (2, 2)
+    s.reset()
+    assert s.t == 0.0 and s.step_index == 0
+    s.advance(0.04)
+    assert s.step_index == 40 and np.array_equal(s.q, q40)  # deterministic
+    s.set_suspension(k=2.0 * s.k)
+    s.step(5)
+    assert np.isfinite(s.q).all() and s.midspan_displacements().shape == (2,)
+    assert np.allclose(s.midspan_displacements(), s.bridge_displacement(s.x_mid))
+
+
 # --------------------------------------------------------------------------- bad input
 
 
@@ -190,5 +215,6 @@ def test_bad_duration_rejected():
     ls = LineScenario(line_preset("paper"), speed=0.0)
     with pytest.raises(ValueError, match="duration = None is invalid at speed 0"):
         simulate_fe_line(ls, h=2.0)
-    with pytest.raises(ValueError, match=r"duration = -1.0 is invalid: valid range is \(0, inf\) \[s\]"):
-        simulate_fe_line(ls, h=2.0, duration=-1.0)
+    for bad in (-1.0, math.nan, "1 s"):
+        with pytest.raises(ValueError, match=r"duration = .* is invalid: valid range is \(0, inf\) \[s\]"):
+            simulate_fe_line(ls, h=2.0, duration=bad)

@@ -125,12 +125,8 @@ def element_mass(h: float) -> np.ndarray:
 
 
 def _moment_kernel(xi, h) -> np.ndarray:
-    """``J(s) = ∫_0^s (s − sigma) N(sigma) d sigma`` with ``s = xi h``, shape ``xi.shape + (4,)``.
-
-    ``h`` [m]: the element length, a float or an array of ``xi``'s shape.
-
-    The integrand is a polynomial of degree 4: 3-point Gauss–Legendre is exact.
-    """
+    """``J(s) = ∫_0^s (s − sigma) N(sigma) d sigma`` with ``s = xi h``, shape ``xi.shape + (4,)``; ``h`` [m]
+    a float or an array of ``xi``'s shape.  The integrand is a polynomial of degree 4: 3-point Gauss is exact."""
     h = h if np.ndim(h) == 0 else np.asarray(h, float)[..., None]  # an array: one length per point
     s = np.asarray(xi, float)[..., None] * h  # (..., 1)
     g, w = np.polynomial.legendre.leggauss(3)
@@ -193,21 +189,9 @@ class BandedSym:
 
 
 def element_coo(rows, cols, mat, scale):
-    """COO triplets of element matrices scattered to free DOFs (constrained DOFs, ``-1``, dropped).
-
-    Parameters
-    ----------
-    rows, cols : ndarray of int, shape (n_el, 4)
-        Free-DOF indices of each element's ``[w_1, theta_1, w_2, theta_2]`` (``-1`` = constrained).
-    mat : ndarray, shape (4, 4) or (n_el, 4, 4)
-        Element matrix (or one per element).
-    scale : float or ndarray broadcastable to (n_el, 1, 1)
-        Coefficient (``EI`` [N m²], ``rho A`` [kg/m], ``kf`` [N/m²], ...).
-
-    Returns
-    -------
-    r, c, v : ndarray, shape (nnz,)
-    """
+    """COO triplets ``(r, c, v)`` of ``scale * mat`` scattered to the free DOFs ``rows`` x ``cols``
+    (int, shape (n_el, 4), ``-1`` = constrained, dropped); ``mat`` (4, 4) or (n_el, 4, 4), ``scale``
+    (``EI`` [N m²], ``rho A`` [kg/m], ``kf`` [N/m²], ...) a float or broadcastable to (n_el, 1, 1)."""
     r = np.broadcast_to(rows[:, :, None], (len(rows), 4, 4))
     c = np.broadcast_to(cols[:, None, :], (len(rows), 4, 4))
     v = np.broadcast_to(scale * mat, (len(rows), 4, 4))
@@ -269,13 +253,9 @@ def _suggest_h(h, lb, l0):
 
 
 class HermiteMesh:
-    """Field interpolation on Hermite-cubic rail and bridge meshes (shared by the one-span and the line model).
-
-    A subclass provides ``nB`` (free track DOFs), ``_rd`` / ``_bd`` (free-DOF indices of every rail /
-    bridge element, shape (n_el, 4), ``-1`` = constrained), ``_locate(x, which)`` (element, local
-    coordinate in [0, 1] and inside-mask of points ``x`` [m]) and ``_element_h(e, which)`` (element
-    lengths [m]).
-    """
+    """Field interpolation on Hermite rail and bridge meshes (base of the one-span and the line model): a
+    subclass gives ``nB``, ``_rd`` / ``_bd`` (DOFs of each rail / bridge element, (n_el, 4), ``-1`` =
+    constrained), ``_locate(x, which)`` -> (element, xi in [0, 1], inside) and ``_element_h(e, which)`` [m]."""
 
     def sparse_rows(self, x, which: str = "rail", nu: int = 0):
         """Interpolation rows in sparse form: ``u^(nu)(x) = sum_j vals[..., j] * u_T[idx[..., j]]``.
@@ -410,14 +390,9 @@ class FETrackBridgeModel(HermiteMesh):
         """
         dofs = np.unique(self.bridge_dof[self.bridge_dof >= 0])
         sub = lambda A: A[dofs][:, dofs]
-        b, h = self.bridge, self.h
-        Ke, Ne = element_stiffness(h), element_mass(h)
-        bd = self._bd
-        r = np.broadcast_to(bd[:, :, None], (len(bd), 4, 4))
-        c = np.broadcast_to(bd[:, None, :], (len(bd), 4, 4))
-        keep = (r >= 0) & (c >= 0)
-        K = sp.csc_matrix((np.broadcast_to(b.EI * Ke, r.shape)[keep], (r[keep], c[keep])), shape=(self.nB,) * 2)
-        M = sp.csc_matrix((np.broadcast_to(b.mass * Ne, r.shape)[keep], (r[keep], c[keep])), shape=(self.nB,) * 2)
+        b, bd = self.bridge, self._bd
+        K = assemble_coo([element_coo(bd, bd, element_stiffness(self.h), b.EI)], self.nB)
+        M = assemble_coo([element_coo(bd, bd, element_mass(self.h), b.mass)], self.nB)
         return sub(K).tocsc(), sub(M).tocsc()
 
     # ---------------------------------------------------------------- field interpolation
@@ -435,8 +410,7 @@ class FETrackBridgeModel(HermiteMesh):
         xi = np.clip(s - e, 0.0, 1.0)
         return e, xi, inside
 
-    def _element_h(self, e, which: str):
-        """Length [m] of element(s) ``e`` of the rail or bridge mesh: the uniform ``h``."""
+    def _element_h(self, e, which: str):  # the uniform element length [m]
         return self.h
 
     def shape_moment(self, x) -> np.ndarray:
@@ -483,8 +457,7 @@ class FETrackBridgeModel(HermiteMesh):
 
 
 def _element_rows(fn, h, rows):
-    """Rows ``rows`` of the element matrix ``fn(h)`` for a scalar ``h`` [m] (shape (len(rows), 4)), or for
-    every entry of an array ``h`` (shape ``h.shape + (len(rows), 4)``)."""
+    """Rows ``rows`` of the element matrix ``fn(h)``, ``h`` [m] a float or an array (one per point)."""
     if np.ndim(h) == 0:
         return fn(h)[rows]
     hu, inv = np.unique(np.asarray(h, float), return_inverse=True)
@@ -492,29 +465,11 @@ def _element_rows(fn, h, rows):
 
 
 def consistent_moment_rows(mesh, bd, rdofs, xi, h, inside, props):
-    """Rows of the ``"consistent"`` (element-equilibrium) bending-moment recovery (module docstring).
-
-    Parameters
-    ----------
-    mesh : HermiteMesh
-        Supplies ``_dense`` (and ``nB``).
-    bd, rdofs : ndarray of int, shape ``lead + (4,)``
-        DOFs of the bridge element at each point and of the rail element above it.
-    xi : ndarray, shape ``lead``
-        Local coordinate in the element.
-    h : float or ndarray of shape ``lead``
-        Element length [m].
-    inside : ndarray of bool, shape ``lead``
-        Whether the point is on a deck (rows zero otherwise).
-    props : dict
-        ``EI`` [N m²], ``mass`` [kg/m], ``damping`` [N s/m²] of the bridge and the bed's ``kf`` [N/m²],
-        ``cf`` [N s/m²] at each point: floats or arrays of shape ``lead``.
-
-    Returns
-    -------
-    Rq, Rqd, Rqdd : ndarray, shape ``lead + (nB,)``
-        ``M_b = Rq @ u_T + Rqd @ u̇_T + Rqdd @ ü_T`` [N m].
-    """
+    """Rows ``Rq, Rqd, Rqdd`` (shape ``lead + (nB,)``, ``M_b = Rq u_T + Rqd u̇_T + Rqdd ü_T`` [N m]) of the
+    ``"consistent"`` moment recovery (module docstring) at points of local coordinate ``xi`` (``lead``)
+    in bridge elements of DOFs ``bd`` under rail elements of DOFs ``rdofs`` (``lead + (4,)``), length
+    ``h`` [m], zero where not ``inside``; ``props``: the bridge's ``EI`` [N m²], ``mass`` [kg/m],
+    ``damping`` [N s/m²] and the bed's ``kf`` [N/m²], ``cf`` [N s/m²], floats or arrays of shape ``lead``."""
     col = lambda v: v if np.ndim(v) == 0 else np.asarray(v)[..., None]  # noqa: E731
     EI, mass, damping, kf, cf = (col(props[k]) for k in ("EI", "mass", "damping", "kf", "cf"))
     s = xi * h
@@ -608,12 +563,8 @@ class FESolver:
         self._setup_track()
 
     def _setup_track(self):
-        """Track factors (Newmark's ``A_T``, Green's columns), train blocks, initial state.
-
-        Needs ``fe`` (an FE track model with ``nB``, ``rail_dof``, ``M``, ``C``, ``K``, ``h_min``) and the
-        train attributes of ``CMSSolver._setup_train``; shared with the line solver
-        (:class:`ttb_env.solver.fem_line.FELineSolver`).
-        """
+        """Track factors (``A_T``, Green's columns), train blocks, initial state from ``fe`` (``nB``,
+        ``rail_dof``, ``M``, ``C``, ``K``, ``h_min``); shared with ``fem_line.FELineSolver``."""
         a0, a1 = self._a[:2]
         fe = self.fe
         self._rail_free = np.unique(fe.rail_dof[fe.rail_dof >= 0])

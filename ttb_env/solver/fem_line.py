@@ -212,7 +212,6 @@ class FELineModel(HermiteMesh):
         # rail nodes: each piece's own nodes from its start, the line's end last
         self.x_nodes = np.concatenate([x + h_ * np.arange(n) for x, h_, n in zip(px, ph, pn)] + [[L]])
         self._h_rail = np.repeat(ph, pn)
-        self._piece_of_el = np.repeat(np.arange(len(pn)), pn)
         spans = np.flatnonzero(pspan >= 0)  # pieces that are decks, in span order
         self.n_spans = len(spans)
         self.n_bridge_el = tuple(int(pn[p]) for p in spans)
@@ -239,8 +238,8 @@ class FELineModel(HermiteMesh):
         local = np.concatenate([np.arange(n + 1) for n in self._s_n]).astype(int) if self.n_spans else node
         at_support = (local == 0) | (local == np.repeat(self._s_n, self._s_n + 1))
         cnt = np.where(at_support, 1, 2)
-        order = np.lexsort((span, node))
-        node, span, local, cnt, at_support = (a[order] for a in (node, span, local, cnt, at_support))
+        order = np.lexsort((span, node))  # entries are span by span; this sorts them along x
+        node, cnt, at_support = (a[order] for a in (node, cnt, at_support))
         total = rail_cnt + np.bincount(node, weights=cnt, minlength=nn).astype(int)
         node_off = np.concatenate([[0], np.cumsum(total)[:-1]])
         rail_dof = -np.ones((nn, 2), int)
@@ -250,11 +249,9 @@ class FELineModel(HermiteMesh):
         excl = np.cumsum(cnt) - cnt  # DOFs of the span nodes before this entry, all nodes
         first = np.searchsorted(node, node, "left")  # first entry at the same rail node
         start = node_off[node] + rail_cnt[node] + excl - excl[first]
-        bdof = np.stack([np.where(at_support, -1, start), np.where(at_support, start, start + 1)], axis=1)
-        bridge_dof = [None] * self.n_spans
-        for k in range(self.n_spans):
-            sel = span == k
-            bridge_dof[k] = bdof[sel][np.argsort(local[sel])]
+        bdof = np.empty((len(node), 2), int)
+        bdof[order] = np.stack([np.where(at_support, -1, start), np.where(at_support, start, start + 1)], axis=1)
+        bridge_dof = np.split(bdof, np.cumsum(self._s_n + 1)[:-1]) if self.n_spans else []
         self.rail_dof, self.bridge_dof, self.nB = rail_dof, tuple(bridge_dof), int(total.sum())
         self._rd = np.hstack([rail_dof[:-1], rail_dof[1:]])  # (n_rail_el, 4)
         bd = [np.hstack([d[:-1], d[1:]]) for d in bridge_dof]
@@ -417,9 +414,25 @@ class FELineSolver(FESolver):
 
     Notes
     -----
-    The cost per step is a banded solve with ``Na + 1`` right-hand sides over the whole line
-    (``O(nB)``); above ``GREEN_MAX_BYTES`` of Green's columns (lines longer than ~300 m at
-    h = 0.25 m) they are solved for each step instead of gathered.
+    A step costs ``O(nB)``: banded products and solves over the whole line.  Where the Green's
+    columns at the rail DOFs exceed ``fem.GREEN_MAX_BYTES`` (128 MB; the 650 m ``viaduct-10x24``
+    preset at h = 0.25 m needs 7118 x 5198 x 8 B = 296 MB) they are solved for at every step
+    (``Na`` more right-hand sides) instead of gathered.  Measured on that preset, two ICE3 cars
+    (wheelset mass 1800 kg) at 80 m/s, 8.06 s of passage, one core of a loaded 2-core machine:
+
+    ====== ========= ================= ========== =====================
+    h [m]  dt [s]    steps per element ms / step  peak u_mid [mm]
+    ====== ========= ================= ========== =====================
+    0.25   1e-3      3.1               3.7        1.033 (+4.6 %)
+    0.5    1e-3      6.25              1.0        0.994 (+0.6 %)
+    0.25   5e-4      6.25              3.8        0.990 (+0.2 %)
+    0.5    5e-4      12.5              1.2        0.9886
+    0.25   2.5e-4    12.5              6.4        0.9885 (reference)
+    ====== ========= ================= ========== =====================
+
+    With wheelset mass keep ``dt <= h / (10 v)`` (the ``RuntimeWarning`` of
+    :class:`~ttb_env.solver.fem.FESolver` says so): the moving-mass term sees the Hermite rail's
+    curvature jump at every node.
     """
 
     def __init__(self, scenario: LineScenario, irregularity=None, h: float = DEFAULT_H,
@@ -526,9 +539,13 @@ def simulate_fe_line(scenario: LineScenario, irregularity=None, h: float = DEFAU
             raise ValueError("simulate_fe_line: duration = None is invalid at speed 0: give a duration > 0 [s]")
         n = s.n_steps_passage
     else:
-        if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        try:
+            d = float(duration)
+        except (TypeError, ValueError):
+            d = math.nan
+        if not (math.isfinite(d) and d > 0):
             raise ValueError(f"simulate_fe_line: duration = {duration!r} is invalid: valid range is (0, inf) [s]")
-        n = int(np.ceil(duration / s.dt - 1e-9))
+        n = int(np.ceil(d / s.dt - 1e-9))
     nB = s.nB
     Q = np.empty((n + 1, s.n)) if keep_q else None
     U = np.empty((n + 1, s.fe.n_spans))

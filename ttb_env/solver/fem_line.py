@@ -40,7 +40,9 @@ of a one-bridge ``Scenario``; it is handed a view of the :class:`~ttb_env.line.L
 What a ``LineScenario`` field means here: ``train``, ``speed``, ``x0`` (line coordinate of the
 first axle at ``t = 0``), ``solver.dt`` and ``solver.initial`` as for one bridge; ``mb``, ``mr``,
 ``n_quad``, ``rail``, ``ring_length``, ``lead``, ``trail`` are settings of the modal line solver
-and have no meaning here (the FE rail is always the whole clamped line).
+and have no meaning here (the FE rail is always the whole clamped line), but ``LineScenario``
+still checks ``dt`` against span mode ``mb`` and rail mode ``mr``: lower them where it refuses a
+``dt`` this model does not need.
 
 Bridge bending moment (``bridge_moment``): the ``"consistent"`` (element equilibrium) recovery of
 :mod:`~ttb_env.solver.fem`, element by element with each span's own data.

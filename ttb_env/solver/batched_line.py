@@ -116,6 +116,7 @@ class BatchedLineSolver(BatchedCMSSolver):
         self.AR = np.zeros((n_cfg, 3, mbt, mr))
         self.BB = np.zeros((n_cfg, 3, mbt, mbt))
         self.RR = np.zeros((n_cfg, 3, mr))
+        self.EZ = np.zeros((n_cfg, mbt, mr))
         self.A0_invs = np.zeros((n_cfg, mbt + mr, mbt + mr))
         for c, tb in enumerate(self.configs):
             A0 = tb.K_B + a0 * tb.M_B + a1 * tb.C_B
@@ -125,6 +126,7 @@ class BatchedLineSolver(BatchedCMSSolver):
             self.AR[c] = np.stack([tb.M_B[:mbt, mbt:], tb.C_B[:mbt, mbt:], A_br])
             self.BB[c] = np.stack([tb.M_B[:mbt, :mbt], tb.C_B[:mbt, :mbt], S_inv])
             self.RR[c] = np.stack([np.diag(tb.M_B)[mbt:], np.diag(tb.C_B)[mbt:], d_inv])
+            self.EZ[c] = A_br * d_inv
             self.A0_invs[c] = np.linalg.inv(A0)
         self.arrow, self.direct = True, False
         self.T_M = self.T_C = np.zeros((1, 1))
@@ -279,7 +281,7 @@ class BatchedLineSolver(BatchedCMSSolver):
         const = (self.d, self.dt, np.array(self._a), self.ramp, self.window[0], self.window[1])
         line = (self.cfg, float(self.model.phi_r.P), self.rk, self.ramp_, self.rsin, self.sxs, self.stype,
                 self.scol, self.Dpsi, self.px, self.ph, self.pseg, self.cj0, self.cj1)
-        tracks = (self.AR, self.BB, self.RR)
+        tracks = (self.AR, self.BB, self.RR, self.EZ)
         veh = (self.vehicle.M_i, self.m_a) + tuple(blk[n] for n in ("Kii", "Kia", "Kaa", "Cii", "Cia", "Caa", "fi0",
                                                                    "fa0", "Aii_inv", "R", "RAi", "Wg", "Wgd"))
         irrs = (irr.C, irr.xb, irr.n_int, irr.x_first, irr.step, irr.active)

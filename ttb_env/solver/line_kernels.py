@@ -16,8 +16,8 @@ configuration (N,), the ring's circumference [m], wavenumbers (mr,) [1/m], ampli
 (mr,), each span's left support [m], type and first column in ``q_B`` (n_spans,), the span types' tables
 (n_types, n_nodes, 5, mb), nodes (n_types, n_nodes), interval lengths (n_types, n_nodes - 1) and grids
 ``(L_psi, lb, hL, hB, nL, nBr)`` (n_types, 6), and each configuration's spans ``cj0 <= j < cj1`` (n_cfg,).
-``tracks = (AR, BB, RR)`` stacked over the configurations (the arrow blocks of
-:class:`~ttb_env.solver.batched.BatchedCMSSolver`).
+``tracks = (AR, BB, RR, EZ)`` stacked over the configurations: the arrow blocks of
+:class:`~ttb_env.solver.batched.BatchedCMSSolver` and ``EZ = A_br D^{-1}`` (n_cfg, mb, mr).
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def _nb_line_rows(e, k, state, const, line, tracks, irr, work):
     step_index, speed, x0, t_start = state[3], state[4], state[5], state[6]
     d, dt, ramp, wlo, whi = const[0], const[1], const[3], const[4], const[5]
     cfg, P, rk, ramp_, rsin, sxs, stype, scol, Dpsi, px, ph, pseg, cj0, cj1 = line
-    AR, BB, RR = tracks
+    AR, BB, RR, EZ = tracks
     G, Gd, Gdd, Z, r, rd, rdd, wt, tmp = work[0], work[1], work[2], work[3], work[5], work[6], work[7], work[24], \
         work[29]
     c = cfg[e]
@@ -98,11 +98,11 @@ def _nb_line_rows(e, k, state, const, line, tracks, irr, work):
                 G[ax, o + m] += g0
                 Gd[ax, o + m] += v * g1
                 Gdd[ax, o + m] += vv * g2
-        # ---- Z = A0^{-1} G^T by the arrow structure of the configuration
+        # ---- Z = A0^{-1} G^T by the arrow structure of the configuration (inner loops over contiguous rows)
         for ib in range(mbt):
             acc = G[ax, ib]
             for ir in range(mr):
-                acc -= AR[c, 2, ib, ir] * RR[c, 2, ir] * G[ax, mbt + ir]
+                acc -= EZ[c, ib, ir] * G[ax, mbt + ir]
             tmp[ib] = acc
         for ib in range(mbt):
             acc = 0.0
@@ -110,10 +110,13 @@ def _nb_line_rows(e, k, state, const, line, tracks, irr, work):
                 acc += BB[c, 2, ib, kb] * tmp[kb]
             Z[ax, ib] = acc
         for ir in range(mr):
-            acc = G[ax, mbt + ir]
-            for ib in range(mbt):
-                acc -= AR[c, 2, ib, ir] * Z[ax, ib]
-            Z[ax, mbt + ir] = RR[c, 2, ir] * acc
+            Z[ax, mbt + ir] = G[ax, mbt + ir]
+        for ib in range(mbt):
+            zb = Z[ax, ib]
+            for ir in range(mr):
+                Z[ax, mbt + ir] -= AR[c, 2, ib, ir] * zb
+        for ir in range(mr):
+            Z[ax, mbt + ir] *= RR[c, 2, ir]
 
 
 @jit()
@@ -124,7 +127,7 @@ def _nb_line_env_step(e, s, work, state, const, line, tracks, veh, irr, outs, du
     step_index[e] = k
     _nb_line_rows(e, k, state, const, line, tracks, irr, work)
     c = line[0][e]
-    AR, BB, RR = tracks
+    AR, BB, RR = tracks[0], tracks[1], tracks[2]
     _nb_env_solve(e, s, work, state, const, (dummy2, dummy2, False, dummy3, True, AR[c], BB[c], RR[c]), veh, outs)
 
 

@@ -146,3 +146,27 @@ def test_batched_line_solver_equals_the_line_solver():
             err = max(err, np.abs(fast.q[i] - s.q).max() / np.abs(s.q).max())
     assert err <= 1e-9
     assert list(fast.switches) == [s.switches for s in exact] and min(fast.switches) >= 4
+
+
+def test_ring_line_solver_agrees_with_the_fe_line_solver():
+    """Two ICE3 coaches at 70 m/s over two 24 m spans on an irregular rail (``_wave``): the ring line solver
+    (mb = 6, highest rail wavenumber 0.69 1/m) and the independent FE line solver (h = 1 m) give the same
+    span peaks and car-body a_w (measured: peaks 0.015 %, a_w 0.7 %; benchmarks/fe_line_agreement.py on a
+    555 m line: peaks <= 0.5 %, a_w <= 0.5 %)."""
+    from ttb_env.comfort import weighted_rms
+    from ttb_env.solver.fem_line import simulate_fe_line
+
+    train = TrainParams(ICE3, 2, ICE3_LEN)
+    line = Line((Track(60.0), typical_span(24.0, gap=1.0), typical_span(24.0, gap=1.0), Track(60.0)))
+    v, dt, x0 = 70.0, 1e-3, train.length + 5.0
+    T = (line.bridges[-1].x_end + 10.0 + train.length - x0) / v  # until the last axle is 10 m past the spans
+    sc = LineScenario(line, train=train, speed=v, x_start=x0, rail="ring",
+                      solver=SolverParams(mb=6, mr=65, dt=dt, initial="static"))
+    ring = simulate_line(sc, _wave(0.0), duration=T)
+    fe = simulate_fe_line(sc.replace(rail="clamped"), _wave(0.0), h=1.0, duration=T, keep_q=False)
+    peak_ring, peak_fe = np.abs(ring.u_mid).max(0), np.abs(fe.u_mid).max(0)
+    assert np.all(peak_fe > 9e-4)  # ~0.98 mm: both spans loaded
+    assert np.allclose(peak_ring, peak_fe, rtol=5e-3, atol=0.0)
+    a_ring = weighted_rms(ring.body_acceleration(0), 1.0 / dt)
+    a_fe = weighted_rms(fe.vehicle_acceleration()[:, 0, :] @ fe.solver.vehicle.body_point_row(0, 0.0), 1.0 / dt)
+    assert a_fe > 5e-3 and abs(a_ring / a_fe - 1.0) <= 0.02

@@ -1,7 +1,8 @@
 """Fixed-seed trajectories of every registered id, single and vector, through the public API only.
 
-``python tests/_trajectories.py OUT.npz`` writes them; ``tests/test_trajectories.py`` replays them and
-compares with the stored file (recorded at commit 29eb3cb, before the architecture's rewrite).
+``python tests/_trajectories.py OUT.npz ID...`` writes them for the given ids; ``tests/test_trajectories.py``
+replays them and compares with the stored files: :data:`RELEASES` (the ids of ``tests/data/trajectories_29eb3cb.npz``
+recorded at commit 29eb3cb, before the architecture's rewrite; the line ids recorded when they were released).
 """
 
 from __future__ import annotations
@@ -18,6 +19,12 @@ N_VEC = 16           #: sub-envs of the vector rollouts
 VEC_STEPS = 300      #: vector steps (several autoresets on every id)
 SINGLE_EXTRA = 40    #: steps of the second episode of the single rollouts
 EXACT_STEPS = 40     #: steps of the exact-backend rollout
+#: the stored trajectories (file in tests/data) and the ids each holds
+RELEASES = {"trajectories_29eb3cb.npz": ("ttb_env/TrainTrackBridge-v0", "ttb_env/PaperCar-v0",
+                                         "ttb_env/FullCarComfort-v0"),
+            "trajectories_line_v0.npz": ("ttb_env/Line-v0", "ttb_env/Viaduct-v0")}
+#: ids whose single rollout stops after this many steps (their episodes are thousands of steps long)
+SINGLE_MAX = {"ttb_env/Line-v0": 1500}
 
 
 def _actions(rng, shape):
@@ -115,16 +122,17 @@ def rollout_vector(env_id, num_envs=N_VEC, n_steps=VEC_STEPS):
     return out
 
 
-def all_rollouts():
+def all_rollouts(ids=tuple(ENV_CONFIGS)):
     out = {}
-    for env_id in ENV_CONFIGS:
-        out.update(rollout_single(env_id))
+    for env_id in ids:
+        out.update(rollout_single(env_id, max_steps=SINGLE_MAX.get(env_id)))
         out.update(rollout_vector(env_id))
-    out.update(rollout_single("ttb_env/TrainTrackBridge-v0", backend="exact", max_steps=EXACT_STEPS))
+    if "ttb_env/TrainTrackBridge-v0" in ids:
+        out.update(rollout_single("ttb_env/TrainTrackBridge-v0", backend="exact", max_steps=EXACT_STEPS))
     return out
 
 
 if __name__ == "__main__":
-    data = all_rollouts()
+    data = all_rollouts(tuple(sys.argv[2:]) or tuple(ENV_CONFIGS))
     np.savez_compressed(sys.argv[1], **data)
     print(f"{len(data)} arrays, ttb_env from {ttb_env.__file__}")

@@ -1,5 +1,6 @@
 """Fixed-seed trajectories of every registered id (single and vector with autoresets) equal those
-recorded at commit 29eb3cb (``tests/data/trajectories_29eb3cb.npz``, written by ``tests/_trajectories.py``).
+recorded when it was released (``tests/data/trajectories_*.npz``, written by ``tests/_trajectories.py``:
+the v0 ids of the single span at commit 29eb3cb, the line ids at their release).
 
 A registered id never changes behaviour: observations, rewards, flags and every info value of the
 compiled env must agree to 1e-12 relative; the exact backend (analytic shapes) to 1e-9, the
@@ -14,13 +15,21 @@ import pytest
 import _trajectories as T
 from ttb_env.envs import ENV_CONFIGS
 
-REF = Path(__file__).parent / "data" / "trajectories_29eb3cb.npz"
+DATA = Path(__file__).parent / "data"
+RECORDED = {env_id: name for name, ids in T.RELEASES.items() for env_id in ids}
+
+
+def test_every_registered_id_has_recorded_trajectories():
+    assert set(ENV_CONFIGS) == set(RECORDED)
 
 
 @pytest.fixture(scope="module")
-def ref():
-    with np.load(REF) as d:
-        return {k: d[k] for k in d.files}
+def refs():
+    out = {}
+    for name in T.RELEASES:
+        with np.load(DATA / name) as d:
+            out[name] = {k: d[k] for k in d.files}
+    return out
 
 
 def _compare(new, ref, rtol):
@@ -38,14 +47,15 @@ def _compare(new, ref, rtol):
 
 
 @pytest.mark.parametrize("env_id", list(ENV_CONFIGS))
-def test_single_env_reproduces_recorded_trajectory(env_id, ref):
-    _compare(T.rollout_single(env_id), ref, 1e-12)
+def test_single_env_reproduces_recorded_trajectory(env_id, refs):
+    _compare(T.rollout_single(env_id, max_steps=T.SINGLE_MAX.get(env_id)), refs[RECORDED[env_id]], 1e-12)
 
 
 @pytest.mark.parametrize("env_id", list(ENV_CONFIGS))
-def test_vector_env_reproduces_recorded_trajectory(env_id, ref):
-    _compare(T.rollout_vector(env_id), ref, 1e-12)
+def test_vector_env_reproduces_recorded_trajectory(env_id, refs):
+    _compare(T.rollout_vector(env_id), refs[RECORDED[env_id]], 1e-12)
 
 
-def test_exact_backend_reproduces_recorded_trajectory(ref):
-    _compare(T.rollout_single("ttb_env/TrainTrackBridge-v0", backend="exact", max_steps=T.EXACT_STEPS), ref, 1e-6)
+def test_exact_backend_reproduces_recorded_trajectory(refs):
+    _compare(T.rollout_single("ttb_env/TrainTrackBridge-v0", backend="exact", max_steps=T.EXACT_STEPS),
+             refs["trajectories_29eb3cb.npz"], 1e-6)

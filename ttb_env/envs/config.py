@@ -30,6 +30,12 @@ def default_config() -> dict:
         "cf": 2 * 32100.0,             # rail-bed damping per length [N s/m^2]
         "approach_length": None,       # modelled rail beyond each support l0 [m]; None = long enough
                                        # for the whole train plus two decay lengths (no entry transient)
+        # ---- line (several spans; replaces the bridge, the rail and bed keys above and approach_length)
+        "line": None,                  # None: the one span above; a preset of ttb_env.line.LINE_PRESETS ("default",
+                                       # "viaduct-10x24", "paper"), a .toml line file or a ttb_env.line.Line
+        "line_lead": 10.0,             # a span enters the model this far ahead of the first axle [m] (its psi support)
+        "line_trail": 10.0,            # and leaves it this far behind the last axle [m]
+        "line_info": True,             # over a line, observe the next span's distances, on-span flag and length
         # ---- solver
         "mb": 5,                       # bridge modes [-]
         "mr": 32,                      # rail modes [-]
@@ -73,6 +79,11 @@ ENV_CONFIGS = {
     "ttb_env/PaperCar-v0": _PAPER,
     # realistic comfort task: four ICE3 coaches, German high-interference track, 40-100 m/s
     "ttb_env/FullCarComfort-v0": {"n_vehicles": 4, "irregularity": "german-high", "speed_range": (40.0, 100.0)},
+    # a 3.3 km line (three single spans of 15-40 m and a 12 x 30 m viaduct), two ICE3 coaches, 40-90 m/s:
+    # episodes of 36-82 s over the whole line (the default for training and benchmarks)
+    "ttb_env/Line-v0": {"line": "default", "mb": 5, "mr": 41},
+    # a 10 x 24 m viaduct (650 m) around its resonance speeds v = f1 L / i (72.9, 48.6 m/s)
+    "ttb_env/Viaduct-v0": {"line": "viaduct-10x24", "mb": 5, "mr": 41},
 }
 
 

@@ -22,9 +22,11 @@ from ..comfort import _nb_sos_absmax
 from ..params import check_memory
 from ..physics.irregularity import IrregularityProfile
 from ..solver.batched import BatchedCMSSolver
+from ..solver.batched_line import BatchedLineSolver
 from ..solver.cms import CMSSolver
+from ..solver.line import LineSolver
 from . import transition as T
-from .observation import A_SCALE, INFO_KEYS, RATE_SCALE, SPEED_SCALE, VEL_HP_HZ, VEL_SCALE
+from .observation import A_SCALE, INFO_KEYS, LINE_SCALE, RATE_SCALE, SPEED_SCALE, VEL_HP_HZ, VEL_SCALE
 from .schema import CFG, ENV_F, ENV_I, ENV_S, OUT, Arena, O
 
 #: the env group's field names (the core owns these; the others are the solver's)
@@ -81,9 +83,8 @@ class EnvCore:
         n_e, n_v = vm.B.shape
         self.iz = (nB + np.arange(t.Nv) * vm.n_i + t.body_z).astype(np.int64)
         self.ip = (nB + np.arange(t.Nv) * vm.n_i + t.body_p).astype(np.int64)
-        xb = np.array([0.25, 0.5, 0.75]) * t.base_scenario.bridge.lb
-        mb = t.track_model.mb
-        self.rows_b = np.ascontiguousarray(t.track_model.shape_bridge(xb)[:, :mb])  # (3, mb): deck rows on q_b
+        self.rows_b, self._disp_row0, self._disp_stride = t.deck_rows()  # (n_cfg, n_rows, mb): deck rows on q_b
+        n_rows = self.rows_b.shape[1]
         n_chunks = 1
         if parallel and physics == "fast":
             n_threads = num_threads()
@@ -95,11 +96,11 @@ class EnvCore:
                    fz=z((filt._M.shape[0], N * 2 * t.Nv)), v_est=z((N, 2 * t.Nv)),
                    sum_az2=z((N, t.Nv)), sum_aw2=z((N, t.Nv)), peak_az=z((N, t.Nv)), bridge_acc_peak=z(N),
                    bridge_disp_peak=z(N), min_contact=z(N), max_stroke=z(N), effort_sum=z(N),
-                   rec_az=z((N, n_rec, t.Nv)), rec_deck=z((N, n_rec, 3)), out=z((N, len(OUT))),
+                   rec_az=z((N, n_rec, t.Nv)), rec_deck=z((N, n_rec, n_rows)), out=z((N, len(OUT))),
                    scratch=z((n_chunks, int(T.env_scratch_size(t.Nv, n_e, n_v, self.n_act)))),
                    ctrl_idx=np.asarray(t.ctrl_idx, np.int64), iz=self.iz, ip=self.ip,
                    elapsed=z(N, np.int64), n_clipped=z(N, np.int64), rec_i=z(N, np.int64),
-                   n_tot=z(N, np.int64), n_sub=t.n_sub)
+                   n_tot=z(N, np.int64), n_sub=t.n_sub, span_x=t.span_x())
         self._env = env
         vehicle = dict(k0=vm.k0, c0=vm.c0, B=np.ascontiguousarray(vm.B, float), delta_s=vm.delta_s,
                        cout=z((1, N, Na)), xout=z((1, N, 2, Na)))
@@ -109,13 +110,18 @@ class EnvCore:
             self.A = Arena(("env", "phys"), dict(env, **vehicle, q=z((1, n)), qd=z((1, n)), qdd=z((1, n)), speed=z(1), x0=z(1),
                                         t_start=z(1), d=np.array(sc.train.axle_distances, float),
                                         k=np.tile(vm.k0, (1, t.Nv, 1)), c=np.tile(vm.c0, (1, t.Nv, 1)),
-                                        step_index=z(1, np.int64), dt=sc.solver.dt))
+                                        step_index=z(1, np.int64), line_cfg=z(1, np.int64), dt=sc.solver.dt))
             self.solver = None
             return
-        self.solver = s = BatchedCMSSolver(t.base_scenario, N, t.track_model, t.irr_ramp, shape_dx=shape_dx)
+        if t.line is None:
+            self.solver = BatchedCMSSolver(t.base_scenario, N, t.track_model, t.irr_ramp, shape_dx=shape_dx)
+        else:
+            self.solver = BatchedLineSolver(t.base_scenario, N, t.track_model, t.irr_ramp, shape_dx=shape_dx,
+                                            switch_every=t.n_sub)
         self._vehicle = vehicle
         self._act0 = z((N, self.n_act))
         self._dummy3 = z((1, 1, 1))
+        self._zero_cfg = z(N, np.int64)  # (one span: every env in configuration 0)
         self.A = None
         self._checked = False
         self._pack()
@@ -130,7 +136,8 @@ class EnvCore:
         lo, hi = task.visit_range(task.speed_range[1])
         n_irr = (hi - lo) * 40.0 + 200
         blocks = task.Nv * (13 * vm.n_i ** 2 + 8 * vm.n_i * vm.n_a + 4 * vm.n_a ** 2)
-        return 8.0 * (n_rec * (task.Nv + 3) + 12 * n + blocks + 5 * n_irr + task.observation_space.shape[0])
+        n_rows = 3 if task.line is None else task.track_model.n_slots
+        return 8.0 * (n_rec * (task.Nv + n_rows) + 12 * n + blocks + 5 * n_irr + task.observation_space.shape[0])
 
     # the groups' fields by name (one arena holds them all): core.E.sum_az2, core.P.q, core.F.D
     E = P = F = property(lambda self: self.A, doc="The arena (:class:`~ttb_env.envs.schema.Arena`) of the groups.")
@@ -145,7 +152,8 @@ class EnvCore:
                     weighted=cfg["reward_weighting"] == "Wk", L_pivot=t.L_pivot, x_end_last=t.x_end_last,
                     vel_estimates=bool(cfg["velocity_estimates"]), full_state=bool(cfg["full_state"]),
                     vel_hp_c=2.0 * math.pi * VEL_HP_HZ, A_SCALE=A_SCALE, RATE_SCALE=RATE_SCALE,
-                    SPEED_SCALE=SPEED_SCALE, VEL_SCALE=VEL_SCALE)
+                    SPEED_SCALE=SPEED_SCALE, VEL_SCALE=VEL_SCALE, line_info=t.line_info, LINE_SCALE=LINE_SCALE,
+                    disp_row0=self._disp_row0, disp_stride=self._disp_stride)
         return np.array([float(vals[name]) for name in CFG])
 
     # ---------------------------------------------------------------- packing (fast physics)
@@ -153,17 +161,32 @@ class EnvCore:
     def _fast_groups(self):
         """The phys and fast groups of the batched solver (packing rebinds its arrays to their views)."""
         s = self.solver
-        tab, irr, blk = s.table, s.irr, s._blocks
+        irr, blk = s.irr, s._blocks
         ref = lambda owner, *names: {n: (owner, n) for n in names}  # noqa: E731
+        line = isinstance(s, BatchedLineSolver)
         phys = dict(self._vehicle, d=s.d, dt=s.dt, **ref(s, "q", "qd", "qdd", "step_index", "speed", "x0", "t_start",
-                                                          "k", "c"))
+                                                          "k", "c"),
+                    line_cfg=(s, "cfg") if line else self._zero_cfg)
         nf, ni = T.fast_scratch_size(s.Na, s.nB, s.n, s.n_i, s.Nv, s.vehicle.B.shape[1])
-        fast = dict(a=np.array(s._a), D=tab.D, Zn=s.Z_nodes, tx=tab.x, th=tab.h, T_M=s.T_M, T_C=s.T_C, TR=s.TR,
-                    AR=s.AR, BB=s.BB, RR=s.RR, Mi=s.vehicle.M_i, m_a=s.m_a, f0=s.vehicle.loads(s.vehicle.k0),
-                    dummy3=self._dummy3, fscratch=np.zeros((self.n_chunks, nf)),
+        one, two, three, four = np.zeros(1), np.zeros((1, 1)), self._dummy3, np.zeros((1, 1, 1, 1))
+        i1 = np.zeros(1, np.int64)
+        if line:  # the line's fields, the single span's tables unused
+            kinds = dict(D=three, Zn=three, tx=one, th=one, T_M=two, T_C=two, TR=three, AR=three, BB=three, RR=two,
+                         l0=0.0, lb=0.0, hL=1.0, hB=1.0, nL=1, nBr=1, direct=False, arrow=True,
+                         rk=s.rk, ramp_=s.ramp_, sxs=s.sxs, Dpsi=s.Dpsi, px=s.px, ph=s.ph, pseg=s.pseg, LAR=s.AR,
+                         LBB=s.BB, LRR=s.RR, LEZ=s.EZ, rsin=s.rsin, stype=s.stype, scol=s.scol, cj0=s.cj0,
+                         cj1=s.cj1, P=s.model.phi_r.P, is_line=1)
+        else:
+            tab = s.table
+            kinds = dict(D=tab.D, Zn=s.Z_nodes, tx=tab.x, th=tab.h, T_M=s.T_M, T_C=s.T_C, TR=s.TR, AR=s.AR, BB=s.BB,
+                         RR=s.RR, l0=tab.tb.l0, lb=tab.tb.lb, hL=tab.hL, hB=tab.hB, nL=tab.nL, nBr=tab.nBr,
+                         direct=s.direct, arrow=s.arrow, rk=one, ramp_=one, sxs=one, Dpsi=four, px=two, ph=two,
+                         pseg=two, LAR=four, LBB=four, LRR=three, LEZ=three, rsin=i1, stype=i1, scol=i1, cj0=i1,
+                         cj1=i1, P=1.0, is_line=0)
+        fast = dict(a=np.array(s._a), Mi=s.vehicle.M_i, m_a=s.m_a, f0=s.vehicle.loads(s.vehicle.k0),
+                    dummy3=self._dummy3, dummy2=two, fscratch=np.zeros((self.n_chunks, nf)),
                     iscratch=np.zeros((self.n_chunks, ni), np.int64),
-                    ramp=s.ramp, wlo=s.window[0], whi=s.window[1], l0=tab.tb.l0, lb=tab.tb.lb, hL=tab.hL, hB=tab.hB,
-                    nL=tab.nL, nBr=tab.nBr, direct=s.direct, arrow=s.arrow,
+                    ramp=s.ramp, wlo=s.window[0], whi=s.window[1], **kinds,
                     smm=(s, "start_maps_mat"), smv=(s, "start_maps_vec"), pending=(s, "start_pending"),
                     irrC=(irr, "C"), irrxb=(irr, "xb"), irrn=(irr, "n_int"), irrx0=(irr, "x_first"),
                     irrh=(irr, "step"), **{n: (_Item(blk), n) for n in
@@ -264,7 +287,10 @@ class EnvCore:
         if profile is not None:
             profile.precompute()
         self.episode_profiles[0] = profile
-        self.exact = s = CMSSolver(scenario, profile, t.track_model, t.irr_ramp)
+        if t.line is None:
+            self.exact = s = CMSSolver(scenario, profile, t.track_model, t.irr_ramp)
+        else:
+            self.exact = s = LineSolver(scenario, profile, t.irr_ramp, t.track_model, switch_every=t.n_sub)
         P = self.P
         P.speed[0], P.x0[0], P.t_start[0] = v, scenario.x0, s.t_start
         P.k[0], P.c[0] = s.k, s.c
@@ -276,6 +302,7 @@ class EnvCore:
         s, P = self.exact, self.P
         P.q[0], P.qd[0], P.qdd[0] = s.q, s.qd, s.qdd
         P.step_index[0] = s.step_index
+        P.line_cfg[0] = self.task.key_index[getattr(s, "_key", None)]
         P.cout[0, 0] = s.contact_forces()
         P.xout[0, 0, 0], P.xout[0, 0, 1] = s.axle_state()
 
@@ -286,6 +313,8 @@ class EnvCore:
         returns the transition's ``out`` (N, len(OUT)) (observations land in :attr:`obs`)."""
         if self.physics == "exact":
             return self._step_exact(actions)
+        if self.task.line is not None:  # spans entering or leaving the model at the interval's start
+            self.solver.switch(np.flatnonzero(active))
         args = self._packed()
         if self.n_chunks > 1:
             T.interval_parallel(self.n_chunks, active, actions, self.u_now, self.obs, self.solver.irr.active, *args)
@@ -297,6 +326,8 @@ class EnvCore:
     def _step_exact(self, actions):
         s, A, n_i = self.exact, self.A.packed, self.task.vehicle_model.n_i
         out = self.A.out
+        if self.task.line is not None and s.update_spans():  # (before the new settings, as the fast physics)
+            self._exact_state()
         bad, clipped, changed = T.exact_actuate(actions, self.u_now, *A)
         out[0, O.bad_action] = float(bad)
         if bad:

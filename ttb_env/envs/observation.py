@@ -17,6 +17,8 @@ Observation of an env with ``Nv`` cars and ``n_ctrl`` controlled elements per ca
                                        u_k[n_ctrl], u_c[n_ctrl]
     global:                            position fraction, speed
     velocity_estimates=True:           v_z of every car, then L theta' of every car
+    line_info=True (a line):           distance from the first axle to the start and to the end of the
+                                       span it is on or the next one, on-span flag, that span's length
     full_state=True:                   q[n_state], q'[n_state] (the solver state, unscaled)
 
 Numpy only: nothing here imports the environment (so the env modules and the agents can both
@@ -25,7 +27,7 @@ import it).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -34,6 +36,7 @@ RATE_SCALE = 0.1     #: stroke-rate scale of the observation [m/s]
 SPEED_SCALE = 100.0  #: speed scale of the observation [m/s]
 VEL_SCALE = 0.01     #: car-body velocity-estimate scale of the observation [m/s]
 VEL_HP_HZ = 0.1      #: cut-off of the leaky integrator that estimates body velocity from acceleration [Hz]
+LINE_SCALE = 100.0   #: distance scale of the line observations [m] (distances clipped to +-10 LINE_SCALE)
 
 #: ``info`` keys of every step and of ``reset``, in this order: the step's reward terms [-], the
 #: number of clipped commands so far, time [s], speed [m/s], then the running comfort and safety
@@ -100,6 +103,10 @@ class ObservationLayout:
     * ``obs[v_bounce] * vel_scale``, ``obs[v_pitch] * vel_scale``: on-board estimates of the
       car-body vertical velocity and pitch rate × ``L_pivot`` [m/s], (Nv,) each, empty without
       ``velocity_estimates``;
+    * ``obs[line] * line_scale``: over a line, the distance [m] from the first axle to the start and
+      to the end of the span it is on or the next one ahead (negative once passed; +-1000 m at most;
+      both 1000 m past the last span), then 1 on that span's deck else 0, then its span [m] (0 past the
+      last span); (4,), empty without ``line_info``;
     * ``obs[state]``: the solver state ``[q, q']`` (modal coordinates in sqrt(kg) m, vehicle DOFs
       in m and rad, and their rates), unscaled, a slice (empty without ``full_state``).
     """
@@ -121,10 +128,12 @@ class ObservationLayout:
     v_pitch: np.ndarray
     state: slice
     n_obs: int
+    line: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     a_scale: float = A_SCALE
     rate_scale: float = RATE_SCALE
     speed_scale: float = SPEED_SCALE
     vel_scale: float = VEL_SCALE
+    line_scale: float = LINE_SCALE
     stroke_scale: float | None = None
 
     @property
@@ -139,12 +148,13 @@ class ObservationLayout:
 
 
 def observation_layout(Nv: int, n_ctrl: int, velocity_estimates: bool = False, full_state: bool = False,
-                       n_state: int = 0, stroke_limit: float | None = None) -> ObservationLayout:
+                       n_state: int = 0, stroke_limit: float | None = None, line_info: bool = False) -> ObservationLayout:
     """The layout of the observation of an env with ``Nv`` cars and ``n_ctrl`` controlled elements per car.
 
     ``velocity_estimates`` and ``full_state`` are the env's configuration keys; ``n_state`` is the
     number of solver coordinates (``q`` has ``n_state`` entries; used with ``full_state`` only);
-    ``stroke_limit`` [m], when given, is the stroke scale.  Pure: the same arguments give the same
+    ``stroke_limit`` [m], when given, is the stroke scale; ``line_info``: the env runs over a line and shows
+    it (:data:`LINE_SCALE`).  Pure: the same arguments give the same
     layout (the order of :meth:`TrainTrackBridgeEnv._obs` and of the compiled ``_nb_observe``).
     """
     Nv, n_ctrl, n_state = int(Nv), int(n_ctrl), int(n_state)
@@ -164,6 +174,8 @@ def observation_layout(Nv: int, n_ctrl: int, velocity_estimates: bool = False, f
         o += 2 * Nv
     else:
         v_bounce = v_pitch = np.zeros(0, np.int64)
+    line = np.arange(o, o + 4, dtype=np.int64) if line_info else np.zeros(0, np.int64)
+    o += line.size
     if full_state:
         state = slice(o, o + 2 * n_state)
         o += 2 * n_state
@@ -173,10 +185,10 @@ def observation_layout(Nv: int, n_ctrl: int, velocity_estimates: bool = False, f
         Nv=Nv, n_ctrl=n_ctrl, n_state=n_state if full_state else 0, velocity_estimates=bool(velocity_estimates),
         full_state=bool(full_state), a_z=base, pitch=base + 1, stroke=block, stroke_rate=block + n_ctrl,
         u_k=block + 2 * n_ctrl, u_c=block + 3 * n_ctrl, position=position, speed=speed, v_bounce=v_bounce,
-        v_pitch=v_pitch, state=state, n_obs=o,
+        v_pitch=v_pitch, state=state, n_obs=o, line=line,
         stroke_scale=None if stroke_limit is None else float(stroke_limit))
 
 
-__all__ = ["A_SCALE", "RATE_SCALE", "SPEED_SCALE", "VEL_SCALE", "VEL_HP_HZ", "INFO_KEYS", "METRIC_KEYS",
+__all__ = ["A_SCALE", "RATE_SCALE", "SPEED_SCALE", "VEL_SCALE", "VEL_HP_HZ", "LINE_SCALE", "INFO_KEYS", "METRIC_KEYS",
            "INFO_FLAG_KEYS", "FINAL_INFO_KEYS", "FINAL_METRIC_KEYS", "ObservationLayout", "observation_layout",
            "command_to_multiple", "multiple_to_command"]

@@ -13,7 +13,9 @@ group    what                                                               owne
          writes: state ``q, q', q''``, time, axle state and contact forces, physics) or the
          suspension settings ``k, c`` and the vehicle's element geometry    core (exact)
 ``FAST`` the tabulated fast step's own data (shape tables, track maps,      the batched solver
-         vehicle blocks, irregularity splines, initial-state maps)
+         vehicle blocks, irregularity splines, initial-state maps; on a
+         line the ring, the span types' ``psi`` tables and the arrow
+         blocks of every configuration, ``L*``)
 ======== ================================================================== =================
 
 The field names below are the one definition: Python reads them as attributes of an
@@ -31,22 +33,25 @@ import numpy as np
 from ..jit import numba  # noqa: F401  (a kernel file: its constants are compiled into the kernels)
 
 ENV_F = ("cfg", "rows_b", "sos", "fz", "v_est", "sum_az2", "sum_aw2", "peak_az", "bridge_acc_peak",
-         "bridge_disp_peak", "min_contact", "max_stroke", "effort_sum", "rec_az", "rec_deck", "out", "scratch")
+         "bridge_disp_peak", "min_contact", "max_stroke", "effort_sum", "rec_az", "rec_deck", "out", "scratch",
+         "span_x")
 ENV_I = ("ctrl_idx", "iz", "ip", "elapsed", "n_clipped", "rec_i", "n_tot")
 ENV_S = ("n_sub",)
 PHYS_F = ("q", "qd", "qdd", "speed", "x0", "t_start", "d", "cout", "xout", "k", "c", "k0", "c0", "B", "delta_s")
-PHYS_I = ("step_index",)
+PHYS_I = ("step_index", "line_cfg")
 PHYS_S = ("dt",)
 FAST_F = ("a", "D", "Zn", "tx", "th", "T_M", "T_C", "TR", "AR", "BB", "RR", "Mi", "m_a", "Kii", "Kia", "Kaa", "Cii",
           "Cia", "Caa", "fi0", "fa0", "Aii_inv", "R", "RAi", "Wg", "Wgd", "irrC", "irrxb", "irrx0", "irrh", "f0",
-          "dummy3", "smm", "smv", "fscratch")
-FAST_I = ("irrn", "pending", "iscratch")
-FAST_S = ("ramp", "wlo", "whi", "l0", "lb", "hL", "hB", "nL", "nBr", "direct", "arrow")
+          "dummy3", "smm", "smv", "fscratch", "rk", "ramp_", "sxs", "Dpsi", "px", "ph", "pseg", "LAR", "LBB", "LRR",
+          "LEZ", "dummy2")
+FAST_I = ("irrn", "pending", "iscratch", "rsin", "stype", "scol", "cj0", "cj1")
+FAST_S = ("ramp", "wlo", "whi", "l0", "lb", "hL", "hB", "nL", "nBr", "direct", "arrow", "P", "is_line")
 
 #: the ``cfg`` vector of the env group: reward, safety and observation constants
 CFG = ("k_lo", "k_hi", "c_lo", "c_hi", "stroke_limit", "a_ref", "w_pitch", "w_stroke", "w_effort",
        "safety_stroke_factor", "safety_penalty", "weighted", "L_pivot", "x_end_last", "vel_estimates",
-       "full_state", "vel_hp_c", "A_SCALE", "RATE_SCALE", "SPEED_SCALE", "VEL_SCALE")
+       "full_state", "vel_hp_c", "A_SCALE", "RATE_SCALE", "SPEED_SCALE", "VEL_SCALE", "line_info", "LINE_SCALE",
+       "disp_row0", "disp_stride")
 
 #: columns of the env group's ``out`` (N, len(OUT)): the step's reward terms and flags, then the running
 #: metrics of the env's ``info`` (worst car), time [s], this step's clipped count, a non-finite command

@@ -14,11 +14,14 @@ import numbers
 import numpy as np
 from gymnasium import spaces
 
+from ..line import LINE_PRESETS, Line, LineScenario, l0_min, load_line
 from ..params import (V_MAX, BridgeParams, FullCarVehicle, RigidCarVehicle, Scenario, SolverParams, TrackParams,
                       TrainParams, VEHICLE_PRESETS, check_time_step)
 from ..physics.irregularity import SPECTRA, IrregularityProfile
+from ..physics.line_track import LineTrackModel
 from ..physics.track import TrackBridgeModel
 from ..physics.vehicles import build_vehicle
+from ..solver.batched_line import line_keys
 from ..solver.cms import CMSSolver
 from .config import approach_length_auto, default_config
 from .observation import command_to_multiple, observation_layout
@@ -39,11 +42,16 @@ class Task:
     ----------
     config : dict
         The full configuration.
-    base_scenario : Scenario
+    base_scenario : Scenario or LineScenario
         Bridge, track, train, solver at the lowest speed of ``speed_range``; the train's last axle
-        ``l0_min`` from the left clamp (``x0`` [m]).
-    track_model : TrackBridgeModel
-        Modal matrices of the bridge and rail (``mb``, ``mr`` modes).
+        ``l0_min`` from the left clamp (``x0`` [m]).  Over a line (``line`` given): the line with the
+        ring rail, the train's last axle ``l0_min`` from the line's start.
+    track_model : TrackBridgeModel or LineTrackModel
+        Modal matrices of the bridge and rail (``mb``, ``mr`` modes), or of the line's spans and ring.
+    line : Line or None
+        The line (None: one span).
+    line_keys, key_index : list, dict
+        Over a line: its configurations (spans in the model) in order, and their indices.
     vehicle_model : VehicleModel
         Matrices of one vehicle (:func:`ttb_env.physics.vehicles.build_vehicle`).
     Nv, n_ctrl, ctrl_idx : int, int, ndarray
@@ -53,7 +61,8 @@ class Task:
     n_sub : int
         Newmark steps per control interval.
     x_end_last : float
-        Position [m] of the last axle at which the episode ends (``l0_min`` past the right support).
+        Position [m] of the last axle at which the episode ends (``l0_min`` past the right support;
+        over a line ``l0_min`` before its end).
     L_pivot : float
         Half the bogie-pivot distance (full car) or of the suspension distance (2-DOF car) [m].
     fs : float
@@ -87,17 +96,6 @@ class Task:
         if not V_MIN <= lo <= hi <= V_MAX:
             _bad("speed_range", cfg["speed_range"], f"{V_MIN:g} <= v_min <= v_max <= {V_MAX:g} [m/s]")
         self.speed_range = (lo, hi)
-        bridge = BridgeParams(cfg["bridge_lb"], cfg["bridge_E"], cfg["bridge_I"], cfg["bridge_mass"],
-                              cfg["bridge_damping"])
-        probe = TrackParams(cfg["rail_EI"], cfg["rail_mass"], cfg["rail_damping"], cfg["kf"], cfg["cf"], 1e4)
-        self.l0_min = probe.l0_min
-        l0 = cfg["approach_length"]
-        need = train.length + 2.0 * self.l0_min
-        if l0 is None:
-            l0 = approach_length_auto(train.length, self.l0_min)
-        elif not (_real(l0) and math.isfinite(l0) and l0 >= need):
-            _bad("approach_length", l0, f"[{need:.4g}, inf) [m] (train length + 2 l0_min), or None")
-        track = TrackParams(cfg["rail_EI"], cfg["rail_mass"], cfg["rail_damping"], cfg["kf"], cfg["cf"], l0)
         solver = SolverParams(mb=cfg["mb"], mr=cfg["mr"], dt=cfg["dt"], window="rail", initial="static")
         ci = cfg["control_interval"]
         if not (_real(ci) and math.isfinite(ci) and ci > 0):
@@ -106,12 +104,11 @@ class Task:
         if n_sub < 1 or abs(n_sub * solver.dt - ci) > 1e-9 * ci:
             _bad("control_interval", ci, f"a positive multiple of dt = {solver.dt} [s]")
         self.n_sub = n_sub
-        # start: last axle l0_min from the left clamp; end: last axle l0_min past the right support
-        x_start = -track.l0 + self.l0_min + train.length
-        self.x_end_last = bridge.lb + self.l0_min
-        self.base_scenario = Scenario(bridge, track, train, lo, x_start, solver)
-        check_time_step(self.base_scenario, hi)
-        self.track_model = TrackBridgeModel(bridge, track, solver.mb, solver.mr, solver.n_quad)
+        self.line = _as_line(cfg["line"])
+        if self.line is None:
+            self._one_span(cfg, train, solver, lo, hi)
+        else:
+            self._on_line(cfg, train, solver, lo, hi)
 
         irr = cfg["irregularity"]
         if irr != "none" and irr not in SPECTRA:
@@ -152,8 +149,10 @@ class Task:
         n_act = 2 * self.Nv * self.n_ctrl
         self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
         self.n_state = self.track_model.nB + self.Nv * vm.n_i
+        self.line_info = self.line is not None and bool(cfg["line_info"])
         self.observation_layout = observation_layout(self.Nv, self.n_ctrl, bool(cfg["velocity_estimates"]),
-                                                     bool(cfg["full_state"]), self.n_state, cfg["stroke_limit"])
+                                                     bool(cfg["full_state"]), self.n_state, cfg["stroke_limit"],
+                                                     self.line_info)
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.observation_layout.n_obs,), np.float32)
         self.fs = 1.0 / solver.dt
         self._en_sos = None
@@ -161,6 +160,72 @@ class Task:
         self.x0 = self.base_scenario.x0          #: first axle at the start [m]
         self.x_first_last = self.x0 - d_last     #: last axle at the start [m]
         self.distance = self.x_end_last + d_last - self.x0  #: travel of an episode [m]
+
+    def _one_span(self, cfg, train, solver, lo, hi):
+        """The model of one simply supported span between two approaches (the ``bridge_*`` keys)."""
+        bridge = BridgeParams(cfg["bridge_lb"], cfg["bridge_E"], cfg["bridge_I"], cfg["bridge_mass"],
+                              cfg["bridge_damping"])
+        probe = TrackParams(cfg["rail_EI"], cfg["rail_mass"], cfg["rail_damping"], cfg["kf"], cfg["cf"], 1e4)
+        self.l0_min = probe.l0_min
+        l0 = cfg["approach_length"]
+        need = train.length + 2.0 * self.l0_min
+        if l0 is None:
+            l0 = approach_length_auto(train.length, self.l0_min)
+        elif not (_real(l0) and math.isfinite(l0) and l0 >= need):
+            _bad("approach_length", l0, f"[{need:.4g}, inf) [m] (train length + 2 l0_min), or None")
+        track = TrackParams(cfg["rail_EI"], cfg["rail_mass"], cfg["rail_damping"], cfg["kf"], cfg["cf"], l0)
+        # start: last axle l0_min from the left clamp; end: last axle l0_min past the right support
+        x_start = -track.l0 + self.l0_min + train.length
+        self.x_end_last = bridge.lb + self.l0_min
+        self.base_scenario = Scenario(bridge, track, train, lo, x_start, solver)
+        check_time_step(self.base_scenario, hi)
+        self.track_model = TrackBridgeModel(bridge, track, solver.mb, solver.mr, solver.n_quad)
+        self.line_keys, self.key_index = [None], {None: 0}
+
+    def _on_line(self, cfg, train, solver, lo, hi):
+        """The model of a line (ring rail, the spans near the train in the model): the train starts with its last
+        axle ``l0_min`` from the line's start and the episode ends with it ``l0_min`` before the line's end."""
+        line = self.line
+        self.l0_min = l0_min(line.rail_EI, line.segments[0].kf)
+        line.check_train(train)
+        x_start = self.l0_min + train.length
+        self.x_end_last = line.length - self.l0_min
+        self.base_scenario = LineScenario(line, train, lo, x_start, solver, rail="ring", lead=cfg["line_lead"],
+                                          trail=cfg["line_trail"])
+        self.base_scenario.replace(speed=hi)  # (the time step's checks at the top speed)
+        self.track_model = LineTrackModel(self.base_scenario)
+        self.line_keys = line_keys(self.track_model)
+        self.key_index = {k: i for i, k in enumerate(self.line_keys)}
+
+    def check_speed(self, v):
+        """Refuse a speed [m/s] whose excitation of the highest rail mode the time step cannot resolve."""
+        if self.line is None:
+            check_time_step(self.base_scenario, v)
+        else:
+            self.base_scenario.replace(speed=v)
+
+    def deck_rows(self):
+        """``(rows, row0, stride)``: rows (n_cfg, n_rows, mb) mapping the span coordinates ``q_b`` to deck
+        displacements (and accelerations) in each configuration, and which rows are mid-span (``row0``,
+        every ``stride``-th): one span, its quarter points (1, 3, mb); a line, every slot's mid-span
+        (n_cfg, n_slots, n_slots mb; zero rows for empty slots)."""
+        tm = self.track_model
+        if self.line is None:
+            xb = np.array([0.25, 0.5, 0.75]) * self.base_scenario.bridge.lb
+            return np.ascontiguousarray(tm.shape_bridge(xb)[None, :, :tm.mb]), 1, 3
+        rows = np.zeros((len(self.line_keys), tm.n_slots, tm.mb))
+        for c, key in enumerate(self.line_keys):
+            for j in range(*key):
+                s = tm.spans[j]
+                sl = tm.slot(j)
+                rows[c, sl.start // tm.mb_span, sl] = s.modes(np.array(0.5 * s.bridge.lb))
+        return rows, 0, 1
+
+    def span_x(self):
+        """Start and end [m] of every deck, shape (n_spans, 2) (one span: ``[[0, lb]]``)."""
+        if self.line is None:
+            return np.array([[0.0, self.base_scenario.bridge.lb]])
+        return np.array([[p.x_start, p.x_end] for p in self.line.bridges]).reshape(-1, 2)
 
     # ---------------------------------------------------------------- episodes
 
@@ -183,7 +248,7 @@ class Task:
                 _bad("options['speed']", v, f"[{V_MIN:g}, {V_MAX:g}] [m/s]")
             v = float(v)
             if v > self.speed_range[1]:
-                check_time_step(self.base_scenario, v)
+                self.check_speed(v)
         irr = options.get("irregularity", self.irr_default)
         if irr != "none" and irr not in SPECTRA:
             _bad("options['irregularity']", irr, f"'none' or one of {list(SPECTRA)}")
@@ -200,8 +265,9 @@ class Task:
         to the end of the exact solver's look-ahead chunk at ``max(v, v_max)`` (the same grid every
         episode of the speed range, so its transform plan is reused)."""
         bs = self.base_scenario
-        x_lo = -bs.track.l0 - bs.train.length - 10.0
-        x_hi = bs.bridge.lb + bs.track.l0 + max(v, self.speed_range[1]) * CMSSolver.CHUNK * bs.solver.dt + 10.0
+        w_lo, w_hi = bs.axle_window
+        x_lo = w_lo - bs.train.length - 10.0
+        x_hi = w_hi + max(v, self.speed_range[1]) * CMSSolver.CHUNK * bs.solver.dt + 10.0
         return x_lo, x_hi
 
     def sample_profile(self, irr, irr_seed, v):
@@ -258,10 +324,21 @@ class Task:
         if self._en_sos is None:
             from scipy.signal import butter
 
-            b = self.base_scenario.bridge
-            fc = min(max(30.0, 1.5 * b.frequency(1), b.frequency(3)), 0.45 * self.fs)
+            spans = [self.base_scenario.bridge] if self.line is None else [p.segment for p in self.line.bridges]
+            fc = min(max([30.0] + [max(1.5 * b.frequency(1), b.frequency(3)) for b in spans]), 0.45 * self.fs)
             self._en_sos = np.ascontiguousarray(butter(4, fc, fs=self.fs, output="sos"))
         return self._en_sos
+
+
+def _as_line(line):
+    """The ``line`` key: None, a preset name of :data:`~ttb_env.line.LINE_PRESETS`, a TOML file or a Line."""
+    if line is None or isinstance(line, Line):
+        return line
+    if isinstance(line, str) and line in LINE_PRESETS:
+        return LINE_PRESETS[line]
+    if isinstance(line, str) and line.endswith(".toml"):
+        return load_line(line)
+    _bad("line", line, f"None, a Line, a .toml line file or one of the presets {sorted(LINE_PRESETS)}")
 
 
 def linspace_part_range(start, stop, num, lo, hi, pad=0):

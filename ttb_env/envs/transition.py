@@ -27,6 +27,7 @@ import numpy as np
 from ..jit import jit as _jit
 from ..jit import prange as _prange
 from ..solver.dense import _cut, _cut2, _view
+from ..solver.line_kernels import _nb_line_env_step, _nb_line_rows
 from ..solver.step_kernels import _nb_blocks, _nb_env_step, _nb_rows, _nb_workspace_at, _nb_workspace_size
 from .schema import C, EF, EI, ES, FF, FI, FS, O, PF, PI, PS
 
@@ -151,7 +152,8 @@ def _sample(e, A, sig, wsig, ms):
     ``Wk`` filter (DF2T per section, state layout of ``WeightingFilter._M``) into ``wsig``, the records,
     sums and peaks, deck acceleration and displacement, the smallest contact force (``cout[0, e]``);
     ``ms`` accumulates the squared (weighted or not) signals."""
-    cfg, rows_b, sos, fz, v_est = _v1(A, EF.cfg), _v2(A, EF.rows_b), _v2(A, EF.sos), _v2(A, EF.fz), _v2(A, EF.v_est)
+    cfg, sos, fz, v_est = _v1(A, EF.cfg), _v2(A, EF.sos), _v2(A, EF.fz), _v2(A, EF.v_est)
+    rows_b = _v3(A, EF.rows_b)[_i1(A, PI.line_cfg)[e]]  # deck rows of the env's spans in the model
     sum_az2, sum_aw2, peak_az = _v2(A, EF.sum_az2), _v2(A, EF.sum_aw2), _v2(A, EF.peak_az)
     bridge_acc_peak, bridge_disp_peak = _v1(A, EF.bridge_acc_peak), _v1(A, EF.bridge_disp_peak)
     min_contact, rec_az, rec_deck = _v1(A, EF.min_contact), _v3(A, EF.rec_az), _v3(A, EF.rec_deck)
@@ -199,13 +201,17 @@ def _sample(e, A, sig, wsig, ms):
         if abs(dk) > acc_max:
             acc_max = abs(dk)
     rec_i[e] = ri + 1
-    disp = 0.0
-    for j in range(mb):
-        disp += rows_b[1, j] * q[e, j]
+    disp_max = 0.0  # mid-span rows: every disp_stride-th from disp_row0
+    for p in range(int(cfg[C.disp_row0]), rows_b.shape[0], int(cfg[C.disp_stride])):
+        disp = 0.0
+        for j in range(mb):
+            disp += rows_b[p, j] * q[e, j]
+        if abs(disp) > disp_max:
+            disp_max = abs(disp)
     if acc_max > bridge_acc_peak[e]:
         bridge_acc_peak[e] = acc_max
-    if abs(disp) > bridge_disp_peak[e]:
-        bridge_disp_peak[e] = abs(disp)
+    if disp_max > bridge_disp_peak[e]:
+        bridge_disp_peak[e] = disp_max
     for ax in range(cout.shape[2]):
         if cout[0, e, ax] < min_contact[e]:
             min_contact[e] = cout[0, e, ax]
@@ -237,6 +243,28 @@ def _strokes(e, A, n_i, stroke, rate, vv, vd):
                 s2 += B[el, i] * vd[i]
             stroke[jv, el] = s1 - delta_s[el]
             rate[jv, el] = s2
+
+
+@_jit()
+def _observe_line(ob, o, x, span_x, scale):
+    """``ob[o:o + 4]``: distance from ``x`` [m] (the first axle) to the start and to the end of the span it is on or
+    the next one ahead (``span_x`` (n_spans, 2): start and end of every deck), over ``scale`` and clipped to
+    +-10; 1 if ``x`` is on that deck; its span over ``scale``.  Past the last span: 10, 10, 0, 0."""
+    lo, hi = 0, span_x.shape[0]
+    while lo < hi:  # first span whose deck ends at or after x
+        mid = (lo + hi) // 2
+        if span_x[mid, 1] < x:
+            lo = mid + 1
+        else:
+            hi = mid
+    if lo == span_x.shape[0]:
+        ob[o], ob[o + 1], ob[o + 2], ob[o + 3] = 10.0, 10.0, 0.0, 0.0
+        return
+    a, b = span_x[lo, 0], span_x[lo, 1]
+    ob[o] = min(max((a - x) / scale, -10.0), 10.0)
+    ob[o + 1] = min(max((b - x) / scale, -10.0), 10.0)
+    ob[o + 2] = 1.0 if a <= x <= b else 0.0
+    ob[o + 3] = (b - a) / scale
 
 
 @_jit()
@@ -274,6 +302,9 @@ def _observe(e, u_now, obs, A, stroke, rate):
         for j in range(2 * Nv):
             obs[e, o + j] = v_est[e, j] / V_S
         o += 2 * Nv
+    if cfg[C.line_info] > 0.5:  # the line ahead of the first axle: next span's start and end, on it, its span
+        _observe_line(obs[e], o, x_last + d[d.shape[0] - 1], _v2(A, EF.span_x), cfg[C.LINE_SCALE])
+        o += 4
     if cfg[C.full_state] > 0.5:
         for j in range(n):
             obs[e, o + j] = q[e, j]
@@ -374,7 +405,7 @@ def _finish(e, safe, clipped, ua, n_i, u_now, obs, A, ms, stroke, rate, vv, vd):
 @_jit()
 def _fast_groups(A, irract):
     """The fast step's arrays as the grouped arguments of ``_nb_env_step`` (state, const, table, track,
-    veh, irr), viewed once per call."""
+    veh, irr) and of the line's ``_nb_line_env_step`` (``line``, ``ltracks``), viewed once per call."""
     S = A[4]
     state = (_v2(A, PF.q), _v2(A, PF.qd), _v2(A, PF.qdd), _i1(A, PI.step_index), _v1(A, PF.speed), _v1(A, PF.x0),
              _v1(A, PF.t_start))
@@ -387,7 +418,11 @@ def _fast_groups(A, irract):
            _v4(A, FF.Cia), _v4(A, FF.Caa), _v3(A, FF.fi0), _v3(A, FF.fa0), _v4(A, FF.Aii_inv), _v4(A, FF.R),
            _v4(A, FF.RAi), _v4(A, FF.Wg), _v4(A, FF.Wgd))
     irr = (_v3(A, FF.irrC), _v2(A, FF.irrxb), _i1(A, FI.irrn), _v1(A, FF.irrx0), _v1(A, FF.irrh), irract)
-    return state, const, table, track, veh, irr
+    line = (_i1(A, PI.line_cfg), S[FS.P], _v1(A, FF.rk), _v1(A, FF.ramp_), _i1(A, FI.rsin), _v1(A, FF.sxs),
+            _i1(A, FI.stype), _i1(A, FI.scol), _v4(A, FF.Dpsi), _v2(A, FF.px), _v2(A, FF.ph), _v2(A, FF.pseg),
+            _i1(A, FI.cj0), _i1(A, FI.cj1))
+    ltracks = (_v4(A, FF.LAR), _v4(A, FF.LBB), _v3(A, FF.LRR), _v3(A, FF.LEZ))
+    return state, const, table, track, veh, irr, line, ltracks
 
 
 @_jit()
@@ -398,18 +433,21 @@ def _start_state(e, A, work, groups):
     A_rd, A_rdd, B1, B2]`` (6, n, Na), ``smv = [q0, a0, b1, b2]`` (4, n) and the irregularity ``r, r', r''``
     under the axles; then the axle state ``v_a = G q_B + r``, ``v_a' = G' q_B + G q_B' + r'`` into
     ``xout[0, e]`` and the contact forces of Eq. (21) into ``cout[0, e]``."""
-    state, const, table, track, veh, irr = groups
+    state, const, table, track, veh, irr, line, ltracks = groups
     q, qd, qdd, step_index, speed = state[0], state[1], state[2], state[3], state[4]
-    cout, xout, d, D, m_a = _v3(A, PF.cout), _v4(A, PF.xout), const[0], table[0], veh[1]
+    cout, xout, d, m_a = _v3(A, PF.cout), _v4(A, PF.xout), const[0], veh[1]
     Kia, Kaa, Cia, Caa, fa0 = veh[3], veh[4], veh[6], veh[7], veh[9]
     smm, smv, pending = _v3(A, FF.smm), _v2(A, FF.smv), _i1(A, FI.pending)
     Na = d.shape[0]
-    nB = D.shape[2]
     Nv = Kaa.shape[1]
     na = Kaa.shape[2]
     ni = Kia.shape[2]
     G, Gd, Gdd, r, rd, rdd, wt = work[0], work[1], work[2], work[5], work[6], work[7], work[24]
-    _nb_rows(e, step_index[e], state, const, table, irr, False, work)
+    nB = G.shape[1]
+    if A[4][FS.is_line] > 0.5:
+        _nb_line_rows(e, step_index[e], state, const, line, ltracks, irr, work)
+    else:
+        _nb_rows(e, step_index[e], state, const, table, irr, False, work)
     if pending[e]:
         v = speed[e]
         for j in range(q.shape[1]):
@@ -493,15 +531,16 @@ def _interval_range(e_lo, e_hi, active, act, start, u_now, obs, irract, A, ch):
     (``start``: instead, the first sample of their episodes after the solver's reset, see
     :func:`interval_start`).  Chunk ``ch`` works in row ``ch`` of the scratch."""
     groups = _fast_groups(A, irract)  # the fast step's arrays, viewed once per call
-    state, const, table, track, veh, irr = groups
+    state, const, table, track, veh, irr, line, ltracks = groups
     q = state[0]
     dummy3, pending = _v3(A, FF.dummy3), _i1(A, FI.pending)
+    dummy2, is_line = _v2(A, FF.dummy2), A[4][FS.is_line] > 0.5
     outs = (_v3(A, PF.cout), True, dummy3, False, dummy3, False, _v4(A, PF.xout), True)
     n_sub = int(A[4][ES.n_sub])
     out = _v2(A, EF.out)
     Nv, ni = veh[2].shape[1], veh[2].shape[2]
-    nB = table[0].shape[2]
     n = q.shape[1]
+    nB = n - Nv * ni
     Na = const[0].shape[0]
     # scratch: views of this chunk's rows (a call allocates nothing)
     fsc, isc = _v2(A, FF.fscratch)[ch], _i2(A, FI.iscratch)[ch]
@@ -530,7 +569,10 @@ def _interval_range(e_lo, e_hi, active, act, start, u_now, obs, irract, A, ch):
             ms[j] = 0.0
         safe = True
         for s in range(n_sub):
-            _nb_env_step(e, 0, work, state, const, table, track, veh, irr, outs)
+            if is_line:
+                _nb_line_env_step(e, 0, work, state, const, line, ltracks, veh, irr, outs, dummy2, dummy3)
+            else:
+                _nb_env_step(e, 0, work, state, const, table, track, veh, irr, outs)
             _sample(e, A, sig, wsig, ms)
             for j in range(n):
                 if not np.isfinite(q[e, j]):

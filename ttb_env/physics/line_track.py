@@ -142,6 +142,16 @@ class LineTrackModel:
         self.n_slots = max(1, self._most_at_once())
         self._blocks, self._pairs, self._configs = {}, {}, {}
 
+    @property
+    def mb(self) -> int:
+        """Span DOFs in ``q_B``: ``n_slots * solver.mb``."""
+        return self.n_slots * self.mb_span
+
+    @property
+    def nB(self) -> int:
+        """Track DOFs ``mb + mr`` (the same in every configuration)."""
+        return self.mb + self.mr
+
     # ---------------------------------------------------------------- which spans are in the model
 
     def _most_at_once(self) -> int:

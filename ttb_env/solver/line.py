@@ -109,14 +109,23 @@ class LineSolver(CMSSolver):
     def step(self, n_steps: int = 1):
         """Advance ``n_steps`` Newmark steps of ``dt``, changing the spans in the model where the train
         position asks for it (before the step that reaches the new position); returns ``self``."""
-        m = self.switch_every
         for _ in range(int(n_steps)):
-            if self.step_index % m == 0:
-                key = self.model.active_key(self.front(self.step_index + m))
-                if key != self._key:
-                    self._switch(key)
+            self.update_spans()
             super().step(1)
         return self
+
+    def update_spans(self) -> bool:
+        """At a block start (a step index that is a multiple of ``switch_every``), change to the spans the
+        train needs at the block's end; returns whether it changed.  :meth:`step` calls it before every step;
+        call it earlier to switch before a change of suspension settings (as the compiled env does)."""
+        m = self.switch_every
+        if self.step_index % m:
+            return False
+        key = self.model.active_key(self.front(self.step_index + m))
+        if key == self._key:
+            return False
+        self._switch(key)
+        return True
 
     # ---------------------------------------------------------------- outputs
 

@@ -158,3 +158,34 @@ def test_pickle_render_and_subproc():
     o2, _ = env.unwrapped.reset(seed=5)
     assert np.array_equal(o1, o2)
     assert env.metadata["render_fps"] > 0
+
+
+def test_render_line():
+    """A line env renders a window of the line around the train: deterministic, and a frame on the viaduct shows
+    decks (tab:blue) where a frame at the start, on plain track, shows none."""
+    from ttb_env.envs.render import line_caption, line_window
+
+    env = gym.make("ttb_env/Viaduct-v0", render_mode="rgb_array", **FAST)
+    env.reset(seed=1, options={"speed": 90.0})
+    u = env.unwrapped
+    line, s = u.task.line, u.solver
+    plain = env.render()
+    assert plain.dtype == np.uint8 and plain.ndim == 3 and plain.shape[2] == 3 and plain.std() > 5
+    assert np.array_equal(plain, env.render())
+    span = line.bridges[0]
+    while s.axle_positions(s.t).max() < span.x_end + 10.0:  # the first axle on span 2
+        env.step(np.zeros(env.action_space.shape))
+    on_span = env.render()
+    assert on_span.shape == plain.shape and np.array_equal(on_span, env.render())
+
+    def deck_pixels(img):  # tab:blue, the colour of the decks in the model
+        return int((np.abs(img.astype(int) - (31, 119, 180)).sum(-1) < 30).sum())
+
+    assert deck_pixels(plain) < 50 and deck_pixels(on_span) > 1000, (deck_pixels(plain), deck_pixels(on_span))
+    assert line_caption(line, span.x_end + 10.0).startswith("on span 2/10")
+    assert line_caption(line, 50.0).startswith("next span 1/10 in 150.0 m")
+    assert line_window(650.0, 100.0, 60.0) == (20.0, 160.0)        # 40 m behind, 60 m ahead
+    assert line_window(650.0, 50.0, 10.0) == (0.0, 140.0)          # kept on the line
+    assert line_window(650.0, 640.0, 600.0) == (510.0, 650.0)
+    assert line_window(100.0, 50.0, 10.0) == (0.0, 100.0)          # a line shorter than the window
+    assert line_window(650.0, 100.0, 60.0, period=90.0) == (40.0, 130.0)  # at most one ring circumference

@@ -1,6 +1,10 @@
 """Step every registered environment and print steps per second; optionally save a rendering.
 
-    python -m ttb_env.envs [--steps 2000] [--render docs/img/render.png] [--ids ID ...]
+    python -m ttb_env.envs [--steps 2000] [--ids ID ...] [--render docs/img/render.png [--render-id ID]]
+
+``--render`` draws ``--render-id`` (default ``ttb_env/TrainTrackBridge-v0``) mid-episode under random
+commands: one span after 45 control steps; a line with the train on its first viaduct (else its first
+span), e.g. ``--render docs/img/render_line.png --render-id ttb_env/Line-v0``.
 """
 
 from __future__ import annotations
@@ -31,11 +35,44 @@ def steps_per_second(env_id: str, n_steps: int, seed: int = 0) -> tuple[float, i
     return n_steps / (time.perf_counter() - t0), episodes
 
 
+def line_render_position(line, d_last: float) -> float | None:
+    """Where [m] the first axle of a train ``d_last`` [m] long (first to last axle) is drawn on ``line``: 10 m
+    past the whole train being on the line's first viaduct (else its first span), or the train centred on it
+    if it is shorter; None for a line without spans."""
+    structures = line.viaducts() or line.bridges
+    if not structures:
+        return None
+    a, b = structures[0].x_start, structures[0].x_end
+    return min(a + d_last + 10.0, 0.5 * (a + b + d_last))
+
+
+def render_frame(env_id: str, seed: int = 1) -> np.ndarray:
+    """An ``rgb_array`` rendering of ``env_id`` mid-episode (random commands drawn from ``seed``)."""
+    env = gym.make(env_id, render_mode="rgb_array")
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    u = env.unwrapped
+    target = None if u.task.line is None else line_render_position(u.task.line, u.task.d_last)
+    if target is None:
+        for _ in range(45):
+            env.step(rng.uniform(-1, 1, env.action_space.shape))
+        return env.render()
+    s = u.solver
+    while s.axle_positions(s.t).max() < target:
+        _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, env.action_space.shape))
+        if term or trunc:
+            raise RuntimeError(f"{env_id}: the episode ended before the first axle reached x = {target:g} m")
+    return env.render()
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--ids", nargs="*", default=sorted(ENV_CONFIGS))
-    ap.add_argument("--render", help="save one rendering (PNG) of the default env mid-episode")
+    ap.add_argument("--render", help="save one rendering (PNG) of --render-id mid-episode")
+    ap.add_argument("--render-id", default="ttb_env/TrainTrackBridge-v0",
+                    help="the env id to render (default: %(default)s); a line id is drawn with the train on its "
+                         "first viaduct")
     a = ap.parse_args(argv)
     print(f"{'env id':<34}{'backend':>9}{'obs':>5}{'act':>5}{'steps/s':>10}{'episodes':>10}")
     for env_id in a.ids:
@@ -49,12 +86,7 @@ def main(argv=None):
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        env = gym.make("ttb_env/TrainTrackBridge-v0", render_mode="rgb_array")
-        env.reset(seed=1)
-        rng = np.random.default_rng(1)
-        for _ in range(45):
-            env.step(rng.uniform(-1, 1, env.action_space.shape))
-        plt.imsave(a.render, env.render())
+        plt.imsave(a.render, render_frame(a.render_id))
         print("wrote", a.render)
 
 

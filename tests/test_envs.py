@@ -12,6 +12,7 @@ from ttb_env.envs import ENV_CONFIGS
 from ttb_env.solver.cms import simulate
 
 IDS = sorted(ENV_CONFIGS)
+SPAN_IDS = [i for i in IDS if ENV_CONFIGS[i].get("line") is None]  # one span (the line ids: test_line_envs.py)
 FAST = {"mr": 8, "irregularity_components": 200}
 
 
@@ -47,7 +48,7 @@ def _finite_info(info):
 def test_random_episodes_have_no_nan_anywhere():
     rng = np.random.default_rng(1)
     n_ep = 0
-    for env_id in IDS:
+    for env_id in SPAN_IDS:
         env = gym.make(env_id, **FAST)
         for _ in range(70):
             opts = {}
@@ -70,10 +71,10 @@ def test_random_episodes_have_no_nan_anywhere():
                 done = term or trunc
             assert info["n_clipped"] > 0 and "sperling_wz" in info
             n_ep += 1
-    assert n_ep == 70 * len(IDS)  # 210 episodes
+    assert n_ep == 70 * len(SPAN_IDS)  # 210 episodes
 
 
-@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("env_id", SPAN_IDS)
 def test_passive_env_equals_solver_simulate(env_id):
     env = gym.make(env_id, backend="exact", **FAST).unwrapped
     env.reset(seed=3)

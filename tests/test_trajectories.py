@@ -23,13 +23,18 @@ def test_every_registered_id_has_recorded_trajectories():
     assert set(ENV_CONFIGS) == set(RECORDED)
 
 
+class _Refs(dict):
+    """The stored trajectories by file name, each loaded when first asked for."""
+
+    def __missing__(self, name):
+        with np.load(DATA / name) as d:
+            self[name] = {k: d[k] for k in d.files}
+        return self[name]
+
+
 @pytest.fixture(scope="module")
 def refs():
-    out = {}
-    for name in T.RELEASES:
-        with np.load(DATA / name) as d:
-            out[name] = {k: d[k] for k in d.files}
-    return out
+    return _Refs()
 
 
 def _compare(new, ref, rtol):

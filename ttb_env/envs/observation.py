@@ -103,10 +103,10 @@ class ObservationLayout:
     * ``obs[v_bounce] * vel_scale``, ``obs[v_pitch] * vel_scale``: on-board estimates of the
       car-body vertical velocity and pitch rate × ``L_pivot`` [m/s], (Nv,) each, empty without
       ``velocity_estimates``;
-    * ``obs[line] * line_scale``: over a line, the distance [m] from the first axle to the start and
-      to the end of the span it is on or the next one ahead (negative once passed; +-1000 m at most;
-      both 1000 m past the last span), then 1 on that span's deck else 0, then its span [m] (0 past the
-      last span); (4,), empty without ``line_info``;
+    * over a line (``line``: 4 indices, empty without ``line_info``): ``obs[line[:2]] * line_scale``, the
+      distance [m] from the first axle to the start and to the end of the span it is on or the next one
+      ahead (negative once passed; +-1000 m at most; both 1000 m past the last span); ``obs[line[2]]``,
+      1 on that span's deck else 0; ``obs[line[3]] * line_scale``, its span [m] (0 past the last span);
     * ``obs[state]``: the solver state ``[q, q']`` (modal coordinates in sqrt(kg) m, vehicle DOFs
       in m and rad, and their rates), unscaled, a slice (empty without ``full_state``).
     """

@@ -181,9 +181,11 @@ class LineResult:
 
 
 def simulate_line(scenario: LineScenario, irregularity=None, duration: float | None = None,
-                  irregularity_ramp: float = 0.0, model: LineTrackModel | None = None) -> LineResult:
-    """Run a passage over the line (until the last axle leaves it, or ``duration`` [s])."""
-    s = LineSolver(scenario, irregularity, irregularity_ramp, model)
+                  irregularity_ramp: float = 0.0, model: LineTrackModel | None = None,
+                  switch_every: int = 1) -> LineResult:
+    """Run a passage over the line (until the last axle leaves it, or ``duration`` [s]); the other arguments
+    as :class:`LineSolver`'s."""
+    s = LineSolver(scenario, irregularity, irregularity_ramp, model, switch_every)
     if duration is None:
         if s.speed == 0:
             raise ValueError("duration = None is invalid at speed 0: give a duration > 0 [s]")

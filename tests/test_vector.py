@@ -405,7 +405,7 @@ def test_compiled_episode_start_equals_the_solver_reset():
         for e in idx:
             qdd, q, qd = rs.qdd[e], rs.q[e], rs.qd[e]
             sig = np.concatenate([qdd[core.iz], L * qdd[core.ip]])
-            deck = core.rows_b @ qdd[:task.track_model.mb]
+            deck = core.rows_b[0] @ qdd[:task.track_model.mb]
             close(E.v_est[e], dt * sig, "v_est")
             cols = e * 2 * Nv + np.arange(2 * Nv)
             for j, x in zip(cols, sig):  # Wk filter (DF2T per section) after one sample from rest
@@ -419,7 +419,7 @@ def test_compiled_episode_start_equals_the_solver_reset():
             close(E.sum_aw2[e], wsig[:Nv] ** 2, "sum_aw2")
             close(E.peak_az[e], np.abs(sig[:Nv]), "peak_az")
             close(E.bridge_acc_peak[e], np.abs(deck).max(), "bridge_acc_peak")
-            close(E.bridge_disp_peak[e], abs(core.rows_b[1] @ q[:task.track_model.mb]), "bridge_disp_peak")
+            close(E.bridge_disp_peak[e], abs(core.rows_b[0, 1] @ q[:task.track_model.mb]), "bridge_disp_peak")
             close(E.min_contact[e], rs.contact_forces(idx=[e]).min(), "min_contact")
             assert E.rec_i[e] == 1 and E.elapsed[e] == 0 and E.n_clipped[e] == 0
             assert E.max_stroke[e] == 0 and E.effort_sum[e] == 0 and not core.u_now[e].any()

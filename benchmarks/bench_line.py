@@ -2,8 +2,8 @@
 
     python benchmarks/bench_line.py [--steps 3000] [--rounds 3] [--plot docs/img/line_cost.png]
 
-Lines of 0.5 to 8 km are built from one 500 m block (plain track, a 25 m span, a 4 x 30 m viaduct with
-1 m joints, plain track) repeated, between 300 m approaches; each is stepped as ``ttb_env/Line-v0``
+Lines of 0.5 to 8 km are built from one 250 m block (plain track, a 25 m span, a 4 x 30 m viaduct with
+1 m joints, plain track) repeated, between 125 m approaches; each is stepped as ``ttb_env/Line-v0``
 (compiled, single env, random commands, resets included) with ``line`` replaced.  The default env
 ``ttb_env/TrainTrackBridge-v0`` and ``ttb_env/Line-v0`` itself are measured in the same run, the ids
 in alternation, ``--rounds`` times (the machine's speed drifts by tens of per cent within minutes):
@@ -26,10 +26,11 @@ LENGTHS = (0.5, 1.0, 2.0, 4.0, 8.0)  #: line lengths [km]
 
 
 def block_line(km: float) -> Line:
-    """A line of about ``km`` kilometres: 300 m approaches around 500 m blocks."""
-    block = (Track(100.0), typical_span(25.0), Track(150.0), *(typical_span(30.0, gap=1.0),) * 4, Track(101.0))
-    n = max(1, round((km * 1000.0 - 600.0) / 500.0))
-    return Line((Track(300.0), *block * n, Track(300.0)), name=f"blocks-{n}")
+    """A line of ``km`` kilometres (a multiple of 0.25): 125 m approaches around 250 m blocks (60 m of track, a
+    25 m span, 40 m of track, a 4 x 30 m viaduct with 1 m joints, 1 m of track)."""
+    block = (Track(60.0), typical_span(25.0), Track(40.0), *(typical_span(30.0, gap=1.0),) * 4, Track(1.0))
+    n = max(1, round((km * 1000.0 - 250.0) / 250.0))
+    return Line((Track(125.0), *block * n, Track(125.0)), name=f"blocks-{n}")
 
 
 def steps_per_second(env, n_steps: int, seed: int) -> float:
@@ -75,7 +76,7 @@ def main(argv=None):
         from ttb_env.io import atomic_write_bytes
 
         fig, ax = plt.subplots(figsize=(6, 3.6))
-        L = [envs[f"{km:g} km"]._task.line.length / 1000.0 for km in LENGTHS]
+        L = [envs[f"{km:g} km"].task.line.length / 1000.0 for km in LENGTHS]
         cost = [1e6 / med[f"{km:g} km"] for km in LENGTHS]
         ax.plot(L, cost, "o-", label="line (ring rail), compiled")
         ax.axhline(1e6 / base, color="k", ls="--", label="TrainTrackBridge-v0 (one span)")

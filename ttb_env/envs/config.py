@@ -81,9 +81,9 @@ ENV_CONFIGS = {
     "ttb_env/FullCarComfort-v0": {"n_vehicles": 4, "irregularity": "german-high", "speed_range": (40.0, 100.0)},
     # a 3.3 km line (three single spans of 15-40 m and a 12 x 30 m viaduct), two ICE3 coaches, 40-90 m/s:
     # episodes of 36-82 s over the whole line (the default for training and benchmarks)
-    "ttb_env/Line-v0": {"line": "default", "mb": 5, "mr": 41},
+    "ttb_env/Line-v0": {"line": "default", "mb": 5, "mr": 31},
     # a 10 x 24 m viaduct (650 m) around its resonance speeds v = f1 L / i (72.9, 48.6 m/s)
-    "ttb_env/Viaduct-v0": {"line": "viaduct-10x24", "mb": 5, "mr": 41},
+    "ttb_env/Viaduct-v0": {"line": "viaduct-10x24", "mb": 5, "mr": 31},
 }
 
 

@@ -98,23 +98,30 @@ def _nb_line_rows(e, k, state, const, line, tracks, irr, work):
                 G[ax, o + m] += g0
                 Gd[ax, o + m] += v * g1
                 Gdd[ax, o + m] += vv * g2
-        # ---- Z = A0^{-1} G^T by the arrow structure of the configuration (inner loops over contiguous rows)
+        # ---- Z = A0^{-1} G^T by the arrow structure of the configuration (inner loops over contiguous rows);
+        # the slots of spans not in the model are decoupled and at rest: their rows of Z are zero
         for ib in range(mbt):
-            acc = G[ax, ib]
-            for ir in range(mr):
-                acc -= EZ[c, ib, ir] * G[ax, mbt + ir]
-            tmp[ib] = acc
-        for ib in range(mbt):
-            acc = 0.0
-            for kb in range(mbt):
-                acc += BB[c, 2, ib, kb] * tmp[kb]
-            Z[ax, ib] = acc
+            Z[ax, ib] = 0.0
+        for j in range(cj0[c], cj1[c]):
+            for ib in range(scol[j], scol[j] + mb):
+                acc = G[ax, ib]
+                for ir in range(mr):
+                    acc -= EZ[c, ib, ir] * G[ax, mbt + ir]
+                tmp[ib] = acc
+        for j in range(cj0[c], cj1[c]):
+            for ib in range(scol[j], scol[j] + mb):
+                acc = 0.0
+                for j2 in range(cj0[c], cj1[c]):
+                    for kb in range(scol[j2], scol[j2] + mb):
+                        acc += BB[c, 2, ib, kb] * tmp[kb]
+                Z[ax, ib] = acc
         for ir in range(mr):
             Z[ax, mbt + ir] = G[ax, mbt + ir]
-        for ib in range(mbt):
-            zb = Z[ax, ib]
-            for ir in range(mr):
-                Z[ax, mbt + ir] -= AR[c, 2, ib, ir] * zb
+        for j in range(cj0[c], cj1[c]):
+            for ib in range(scol[j], scol[j] + mb):
+                zb = Z[ax, ib]
+                for ir in range(mr):
+                    Z[ax, mbt + ir] -= AR[c, 2, ib, ir] * zb
         for ir in range(mr):
             Z[ax, mbt + ir] *= RR[c, 2, ir]
 

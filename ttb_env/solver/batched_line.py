@@ -25,8 +25,9 @@ from ..jit import numba as _numba
 from ..line import LineScenario
 from ..physics.line_track import LineTrackModel
 from .batched import BatchedCMSSolver, ShapeTable
-from .line_kernels import _nb_line_steps, _nb_line_steps_par
+from .line_kernels import _nb_line_rows, _nb_line_steps, _nb_line_steps_par
 from .newmark import initial_acceleration
+from .step_kernels import _nb_workspace_at, _nb_workspace_size
 
 __all__ = ["BatchedLineSolver", "line_keys"]
 
@@ -104,6 +105,9 @@ class BatchedLineSolver(BatchedCMSSolver):
         self.keys = line_keys(m)
         self.key_index = {k: i for i, k in enumerate(self.keys)}
         self.configs = [m.configuration(k) for k in self.keys]
+        n1 = len(m.spans) + 1
+        self._codes = np.array([j0 * n1 + j1 for j0, j1 in self.keys], np.int64)  # increasing along the line
+        self._on, self._off = np.array(m._on, float), np.array(m._off, float)
         c0 = self.key_index[m.active_key(self.scenario.x0)]
         self.cfg = np.full(self._n_envs, c0, np.int64)
         self.switches = np.zeros(self._n_envs, np.int64)
@@ -200,24 +204,29 @@ class BatchedLineSolver(BatchedCMSSolver):
 
     # ---------------------------------------------------------------- configurations
 
-    def _key_at(self, e, k):
-        """Configuration index env ``e`` needs for the block of steps from ``k``."""
-        x = self.x0[e] + self.speed[e] * (self.t_start[e] + self.dt * (k + self.switch_every))
-        return self.key_index[self.model.active_key(x)]
+    def config_index(self, x_front):
+        """Configuration indices (into :attr:`keys`) with the first axle at ``x_front`` [m] (an array)."""
+        x = np.asarray(x_front, float)
+        j0 = np.searchsorted(self._off, x, "left")    # spans not yet left (active_key's rule)
+        j1 = np.maximum(j0, np.searchsorted(self._on, x, "right"))
+        code = j0 * (len(self.model.spans) + 1) + j1
+        i = np.searchsorted(self._codes, code)
+        if np.any(i >= len(self._codes)) or np.any(self._codes[np.minimum(i, len(self._codes) - 1)] != code):
+            raise RuntimeError(f"BatchedLineSolver: no configuration for x = {x!r}")  # (cannot happen)
+        return i
 
     def switch(self, idx=None):
         """Change the configuration of envs ``idx`` (default all) that are at a block start and need another:
         zero the slots that change owner, keep the rest of the state, solve Eq. (30) for ``q''``.
         Returns the envs switched."""
         idx = np.arange(self.N) if idx is None else np.atleast_1d(np.asarray(idx, np.intp))
+        m = self.switch_every
+        k = self.step_index[idx]
+        x = self.x0[idx] + self.speed[idx] * (self.t_start[idx] + self.dt * (k + m))
+        need = self.config_index(x)
+        change = (k % m == 0) & (need != self.cfg[idx])
         done = []
-        for e in idx:
-            k = int(self.step_index[e])
-            if k % self.switch_every:
-                continue
-            c = self._key_at(e, k)
-            if c == self.cfg[e]:
-                continue
+        for e, c in zip(idx[change], need[change]):
             old, new = set(self.configs[self.cfg[e]].active), set(self.configs[c].active)
             for j in old ^ new:
                 sl = self.model.slot(j)
@@ -230,14 +239,26 @@ class BatchedLineSolver(BatchedCMSSolver):
         return done
 
     def _consistent_accelerations(self, idx):
-        """``q''`` of envs ``idx`` from Eq. (30) at their current step, each in its configuration."""
+        """``q''`` of envs ``idx`` from Eq. (30) at their current step, each in its configuration (the rows by
+        the compiled step's own interpolation)."""
         V = self._dense_vehicle(idx)
-        rows = self.rows(idx=idx)
+        work = self._row_work()
+        args = self.kernel_args(0)
+        G, Gd, Gdd, r, rd, rdd = (work[i] for i in (0, 1, 2, 5, 6, 7))
         for i, e in enumerate(idx):
-            one = tuple(a[i:i + 1] for a in rows[:6])
+            _nb_line_rows(int(e), int(self.step_index[e]), *args[1:3], args[3], args[4], args[6], work)
+            one = tuple(a[None] for a in (G, Gd, Gdd, r, rd, rdd))
             M, C, K, f = self._system(one, {k: v[i:i + 1] for k, v in V.items()}, tb=self.configs[self.cfg[e]])
             self.qdd[e] = initial_acceleration(M[0], C[0], K[0], f[0], self.q[e], self.qd[e])
         self._rows_cache = self._rows_idx_cache = None
+
+    def _row_work(self):
+        """Scratch of the compiled rows (kept: a switch needs them again)."""
+        if getattr(self, "_work", None) is None:
+            nf, ni = _nb_workspace_size(self.Na, self.nB, self.n, self.n_i, self.Nv)
+            self._work_bufs = (np.zeros(nf), np.zeros(ni, np.int64))
+            self._work = _nb_workspace_at(*self._work_bufs, self.Na, self.nB, self.n, self.n_i, self.Nv)
+        return self._work
 
     def reset(self, idx=None, speed=None, x0=None, **kw):
         """As :meth:`BatchedCMSSolver.reset`; each env starts in the configuration of its start position."""
@@ -246,7 +267,7 @@ class BatchedLineSolver(BatchedCMSSolver):
             self.x0[idx_] = np.broadcast_to(np.asarray(x0, float), idx_.shape)
         if speed is not None:
             self.speed[idx_] = np.broadcast_to(np.asarray(speed, float), idx_.shape)
-        cfg = np.array([self.key_index[self.model.active_key(self.x0[e])] for e in idx_], np.int64)
+        cfg = self.config_index(self.x0[idx_])
         self.switches[idx_] = 0
         for c in np.unique(cfg):
             sel = idx_[cfg == c]

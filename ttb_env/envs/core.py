@@ -314,7 +314,7 @@ class EnvCore:
         if self.physics == "exact":
             return self._step_exact(actions)
         if self.task.line is not None:  # spans entering or leaving the model at the interval's start
-            self.solver.switch(np.flatnonzero(active))
+            self.solver.switch(active)
         args = self._packed()
         if self.n_chunks > 1:
             T.interval_parallel(self.n_chunks, active, actions, self.u_now, self.obs, self.solver.irr.active, *args)

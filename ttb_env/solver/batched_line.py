@@ -32,15 +32,19 @@ from .step_kernels import _nb_workspace_at, _nb_workspace_size
 __all__ = ["BatchedLineSolver", "line_keys"]
 
 
-def line_keys(model: LineTrackModel) -> list:
-    """Every configuration key of the line, in the order the train meets them."""
-    xs = sorted(set(model._on) | {x + 1e-6 for x in model._off})
-    keys = [model.active_key(-math.inf)]
+def line_keys(model: LineTrackModel, starts: bool = False):
+    """Every configuration key of the line, in the order the train meets them (``starts``: also the position [m]
+    of the first axle from which each applies, -inf for the first; a span leaving at ``off`` counts from
+    ``off`` itself, a bound: the key there is looked up exactly)."""
+    xs = sorted(set(model._on) | set(model._off))
+    keys, at = [model.active_key(-math.inf)], [-math.inf]
     for x in xs:
-        k = model.active_key(x)
-        if k != keys[-1]:
-            keys.append(k)
-    return keys
+        for y in (x, x + 1e-6):  # entering at on (inclusive), leaving just after off
+            k = model.active_key(y)
+            if k != keys[-1]:
+                keys.append(k)
+                at.append(x)
+    return (keys, at) if starts else keys
 
 
 class _PsiModel:
@@ -102,7 +106,8 @@ class BatchedLineSolver(BatchedCMSSolver):
 
     def _setup_track_model(self, track_model):
         m = self.model
-        self.keys = line_keys(m)
+        self.keys, at = line_keys(m, starts=True)
+        self._cfg_end = np.array(at[1:] + [math.inf])  # first-axle position [m] from which the next one applies
         self.key_index = {k: i for i, k in enumerate(self.keys)}
         self.configs = [m.configuration(k) for k in self.keys]
         n1 = len(m.spans) + 1
@@ -110,6 +115,7 @@ class BatchedLineSolver(BatchedCMSSolver):
         self._on, self._off = np.array(m._on, float), np.array(m._off, float)
         c0 = self.key_index[m.active_key(self.scenario.x0)]
         self.cfg = np.full(self._n_envs, c0, np.int64)
+        self._k_next = np.zeros(self._n_envs, np.int64)  # block start at which each env checks its configuration
         self.switches = np.zeros(self._n_envs, np.int64)
         self.tb = self.configs[c0]
 
@@ -216,10 +222,18 @@ class BatchedLineSolver(BatchedCMSSolver):
         return i
 
     def switch(self, idx=None):
-        """Change the configuration of envs ``idx`` (default all) that are at a block start and need another:
-        zero the slots that change owner, keep the rest of the state, solve Eq. (30) for ``q''``.
-        Returns the envs switched."""
-        idx = np.arange(self.N) if idx is None else np.atleast_1d(np.asarray(idx, np.intp))
+        """Change the configuration of envs ``idx`` (default all; or a boolean mask over the envs) that are at a
+        block start and need another: zero the slots that change owner, keep the rest of the state, solve
+        Eq. (30) for ``q''``.  Only envs whose train may have reached their configuration's end are looked at
+        (a step index precomputed per env).  Returns the envs switched."""
+        if idx is None:
+            idx = np.ones(self.N, bool)
+        idx = np.asarray(idx)
+        due = self._k_next <= self.step_index
+        idx = np.flatnonzero(due & idx) if idx.dtype == bool else np.atleast_1d(idx.astype(np.intp))[
+            due[np.atleast_1d(idx.astype(np.intp))]]
+        if idx.size == 0:
+            return []
         m = self.switch_every
         k = self.step_index[idx]
         x = self.x0[idx] + self.speed[idx] * (self.t_start[idx] + self.dt * (k + m))
@@ -236,7 +250,20 @@ class BatchedLineSolver(BatchedCMSSolver):
             done.append(e)
         if done:
             self._consistent_accelerations(np.array(done))
+        self._plan(idx)
         return done
+
+    def _plan(self, idx):
+        """The next block start at which envs ``idx`` (at a block start) may need another configuration: the first
+        whose end position reaches their configuration's end (checked exactly there)."""
+        m = self.switch_every
+        v = self.speed[idx]
+        end = self._cfg_end[self.cfg[idx]]
+        k = self.step_index[idx]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            need = (end - self.x0[idx] - v * self.t_start[idx]) / (v * self.dt) - m  # steps: x(k' + m) >= end
+        nxt = np.where(np.isfinite(need) & (v > 0), np.floor(np.maximum(need, 0.0) / m) * m, np.iinfo(np.int64).max // 2)
+        self._k_next[idx] = np.maximum(nxt.astype(np.int64), k + m)
 
     def _consistent_accelerations(self, idx):
         """``q''`` of envs ``idx`` from Eq. (30) at their current step, each in its configuration (the rows by
@@ -269,6 +296,7 @@ class BatchedLineSolver(BatchedCMSSolver):
             self.speed[idx_] = np.broadcast_to(np.asarray(speed, float), idx_.shape)
         cfg = self.config_index(self.x0[idx_])
         self.switches[idx_] = 0
+        self._k_next[idx_] = 0
         for c in np.unique(cfg):
             sel = idx_[cfg == c]
             self.cfg[sel] = c

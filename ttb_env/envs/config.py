@@ -36,6 +36,7 @@ def default_config() -> dict:
         "line_lead": 10.0,             # a span enters the model this far ahead of the first axle [m] (its psi support)
         "line_trail": 10.0,            # and leaves it this far behind the last axle [m]
         "line_info": True,             # over a line, observe the next span's distances, on-span flag and length
+        "line_ring_length": None,      # circumference of the rail ring [m]; None = the shortest that fits (rounded to 10 m)
         # ---- solver
         "mb": 5,                       # bridge modes [-]
         "mr": 32,                      # rail modes [-]

@@ -191,7 +191,7 @@ class Task:
         x_start = self.l0_min + train.length
         self.x_end_last = line.length - self.l0_min
         self.base_scenario = LineScenario(line, train, lo, x_start, solver, rail="ring", lead=cfg["line_lead"],
-                                          trail=cfg["line_trail"])
+                                          trail=cfg["line_trail"], ring_length=cfg["line_ring_length"])
         self.base_scenario.replace(speed=hi)  # (the time step's checks at the top speed)
         self.track_model = LineTrackModel(self.base_scenario)
         self.line_keys = line_keys(self.track_model)

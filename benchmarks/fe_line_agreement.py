@@ -209,72 +209,92 @@ def pct(a, b) -> float:
     return 100.0 * (a / b - 1.0)
 
 
-def agreement_tables(line, results, speeds) -> str:
+LABELS = {"fe": "FE", "clamped": "clamped", "ring": "ring", "ring-fine": "ring, 4 k"}
+
+
+def agreement_tables(line, results, speeds, labels) -> str:
+    """Span peaks and a_w of every run of part 1 against the FE (``labels``: the runs' ``label`` keys, FE first)."""
     spans = line.bridges
     names = [f"{p.segment.lb:g} m @ {p.x_start:g} m" for p in spans]
+    others = labels[1:]
     out = io.StringIO()
     w = out.write
     w("Peak |mid-span deflection| of every span [mm] and its difference from the FE [%]:\n\n")
-    w("| v [m/s] | track | span | FE | clamped | ring | clamped − FE | ring − FE |\n")
-    w("|---|---|---|---|---|---|---|---|\n")
+    w("| v [m/s] | track | span | " + " | ".join(LABELS[k] for k in labels) + " | " +
+      " | ".join(f"{LABELS[k]} − FE" for k in others) + " |\n")
+    w("|---|---|---|" + "---|" * (len(labels) + len(others)) + "\n")
     for v in speeds:
         for track in ("smooth", "german-low"):
-            R = {r["solver"]: r for r in results if r["speed"] == v and r["track"] == track}
+            R = {r["label"]: r for r in results if r["speed"] == v and r["track"] == track}
             for j, name in enumerate(names):
-                fe, cl, ri = (R[s]["peaks"][j] for s in ("fe", "clamped", "ring"))
-                w(f"| {v:.1f} | {track} | {name} | {fe * 1e3:.4f} | {cl * 1e3:.4f} | {ri * 1e3:.4f} | "
-                  f"{pct(cl, fe):+.3f} | {pct(ri, fe):+.3f} |\n")
+                fe = R["fe"]["peaks"][j]
+                w(f"| {v:.1f} | {track} | {name} | " + " | ".join(f"{R[k]['peaks'][j] * 1e3:.4f}" for k in labels) +
+                  " | " + " | ".join(f"{pct(R[k]['peaks'][j], fe):+.3f}" for k in others) + " |\n")
     w("\nCar-body a_w (ISO 2631-1 Wk, first car, body centre) [m/s²], its difference from the FE [%], "
       "and the wall time of each run [s]:\n\n")
-    w("| v [m/s] | track | a_w FE | a_w clamped | a_w ring | clamped − FE | ring − FE | "
-      "wall FE | wall clamped | wall ring |\n")
-    w("|---|---|---|---|---|---|---|---|---|---|\n")
+    w("| v [m/s] | track | " + " | ".join(f"a_w {LABELS[k]}" for k in labels) + " | " +
+      " | ".join(f"{LABELS[k]} − FE" for k in others) + " | " + " | ".join(f"wall {LABELS[k]}" for k in labels) + " |\n")
+    w("|---|---|" + "---|" * (2 * len(labels) + len(others)) + "\n")
     for v in speeds:
         for track in ("smooth", "german-low"):
-            R = {r["solver"]: r for r in results if r["speed"] == v and r["track"] == track}
-            fe, cl, ri = (R[s]["a_w"] for s in ("fe", "clamped", "ring"))
-            w(f"| {v:.1f} | {track} | {fe:.5f} | {cl:.5f} | {ri:.5f} | {pct(cl, fe):+.3f} | {pct(ri, fe):+.3f} | "
-              f"{R['fe']['wall']:.0f} | {R['clamped']['wall']:.0f} | {R['ring']['wall']:.0f} |\n")
-    worst = {s: (max(abs(pct(r["peaks"][j], f["peaks"][j])) for r, f in _pairs(results, s) for j in range(len(spans))),
-                 max(abs(pct(r["a_w"], f["a_w"])) for r, f in _pairs(results, s)))
-             for s in ("clamped", "ring")}
+            R = {r["label"]: r for r in results if r["speed"] == v and r["track"] == track}
+            fe = R["fe"]["a_w"]
+            w(f"| {v:.1f} | {track} | " + " | ".join(f"{R[k]['a_w']:.5f}" for k in labels) + " | " +
+              " | ".join(f"{pct(R[k]['a_w'], fe):+.3f}" for k in others) + " | " +
+              " | ".join(f"{R[k]['wall']:.0f}" for k in labels) + " |\n")
     w("\nLargest differences from the FE over all speeds, tracks and spans: " + "; ".join(
-        f"{s}: span peaks {p:.2f} % (target 1 %), a_w {a:.2f} % (target 2 %)" for s, (p, a) in worst.items()) + ".\n")
+        f"{LABELS[k]}: span peaks {p:.2f} % (target 1 %), a_w {q:.2f} % (target 2 %)"
+        for k, (p, q) in worst_differences(results, others).items()) + ".\n")
     return out.getvalue()
 
 
-def _pairs(results, solver):
-    fe = {(r["speed"], r["track"]): r for r in results if r["solver"] == "fe"}
-    return [(r, fe[(r["speed"], r["track"])]) for r in results if r["solver"] == solver]
+def worst_differences(results, labels, track=None) -> dict:
+    """Per label: the largest |difference| from the FE [%] of a span peak and of a_w over the runs of part 1."""
+    fe = {(r["speed"], r["track"]): r for r in results if r["label"] == "fe"}
+    out = {}
+    for k in labels:
+        pairs = [(r, fe[(r["speed"], r["track"])]) for r in results if r["label"] == k
+                 and (track is None or r["track"] == track)]
+        out[k] = (max(np.abs(pct(r["peaks"], f["peaks"])).max() for r, f in pairs),
+                  max(abs(pct(r["a_w"], f["a_w"])) for r, f in pairs))
+    return out
 
 
-def convergence_table(line, conv) -> str:
-    """Each setting against its solver's baseline (the first row of that solver)."""
+def convergence_table(conv, ref) -> str:
+    """Each setting against its solver's baseline (the first row of that solver) and against ``ref``."""
     out = io.StringIO()
     w = out.write
-    w("| solver | setting | mb | mr (k_max [1/m]) | dt [s] | h [m] | max over spans of |Δ peak| [%] | "
-      "Δ a_w [%] | wall [s] |\n")
-    w("|---|---|---|---|---|---|---|---|---|\n")
+    w("| solver | setting | mb | mr (k_max [1/m]) | dt [s] | h [m] | Δ peak vs baseline [%] | Δ a_w vs baseline [%] | "
+      "Δ peak vs finest FE [%] | Δ a_w vs finest FE [%] | wall [s] |\n")
+    w("|---|---|---|---|---|---|---|---|---|---|---|\n")
     base = {}
     for label, r in conv:
         b = base.setdefault(r["solver"], r)
-        dp = np.abs(100.0 * (r["peaks"] / b["peaks"] - 1.0)).max()
-        da = pct(r["a_w"], b["a_w"])
+        dp, da = np.abs(pct(r["peaks"], b["peaks"])).max(), pct(r["a_w"], b["a_w"])
+        fp, fa = np.abs(pct(r["peaks"], ref["peaks"])).max(), pct(r["a_w"], ref["a_w"])
         mr = "—" if r["mr"] is None else f"{r['mr']} ({r['k_max']:.2f})"
         w(f"| {r['solver']} | {label} | {r['mb'] or '—'} | {mr} | {r['dt']:g} | {r['h'] or '—'} | "
-          f"{'(baseline)' if r is b else f'{dp:.3f}'} | {'(baseline)' if r is b else f'{da:+.3f}'} | "
+          f"{'—' if r is b else f'{dp:.3f}'} | {'—' if r is b else f'{da:+.3f}'} | "
+          f"{'(reference)' if r is ref else f'{fp:.3f}'} | {'(reference)' if r is ref else f'{fa:+.3f}'} | "
           f"{r['wall']:.0f} |\n")
+    w("\n(Δ peak: the largest |difference| over the six spans.)\n")
     return out.getvalue()
 
 
-def dmf_table(rows, peaks, res) -> str:
+def dmf_table(peaks, f1, lb, coach) -> str:
+    """The DMF peaks against the nearest v = f1 L / i (span L) and v = f1 d / i (coach length d)."""
     out = io.StringIO()
     w = out.write
-    w("| DMF peak: v [m/s] | DMF (largest of the 4 spans) | nearest v = f1 L / i [m/s] (i) | difference [%] |\n")
-    w("|---|---|---|---|\n")
+    w(f"| DMF peak at v [m/s] | DMF (largest of the 4 spans) | nearest f1 L / i [m/s] (i), L = {lb:g} m | difference [%] | "
+      f"nearest f1 d / i [m/s] (i), d = {coach:g} m | difference [%] |\n")
+    w("|---|---|---|---|---|---|\n")
     for vp, yp in peaks:
-        i = int(np.argmin([abs(vp - x) for x in res]))
-        w(f"| {vp:.1f} | {yp:.3f} | {res[i]:.1f} ({i + 1}) | {pct(vp, res[i]):+.1f} |\n")
+        cells = []
+        for length in (lb, coach):
+            i = max(1, int(round(f1 * length / vp)))
+            vr = f1 * length / i
+            cells.append(f"{vr:.1f} ({i}) | {pct(vp, vr):+.1f}")
+        w(f"| {vp:.1f} | {yp:.3f} | " + " | ".join(cells) + " |\n")
     return out.getvalue()
 
 
@@ -381,40 +401,45 @@ def main(argv=None):
 
     # ---- part 1
     t_all = time.perf_counter()
+    mr_fine = rail_modes(line, train, "ring", 4 * K_RAIL)
+    labels = ["fe", "clamped", "ring", "ring-fine"]
     results = []
     for v in speeds:
         for prof in (None, profile):
-            for solver in ("fe", "clamped", "ring"):
-                r = run(line, train, v, solver, prof, dt, mb=mb, h=h)
+            for label in labels:
+                solver = "ring" if label == "ring-fine" else label
+                r = run(line, train, v, solver, prof, dt, mb=mb, h=h, mr=mr_fine if label == "ring-fine" else None)
+                r["label"] = label
                 results.append(r)
-                print(f"  {solver:8s} v = {v:5.1f} {r['track']:10s} peaks [mm] " +
+                print(f"  {label:9s} v = {v:5.1f} {r['track']:10s} peaks [mm] " +
                       " ".join(f"{p * 1e3:.4f}" for p in r["peaks"]) + f"  a_w {r['a_w']:.5f}  {r['wall']:.0f} s",
                       flush=True)
-    t1 = agreement_tables(line, results, speeds)
-    print("\n" + t1)
+    t1 = agreement_tables(line, results, speeds, labels)
+    print(f"ring, 4 k: the ring with mr = {mr_fine} (4 x the rail wavenumber)\n\n" + t1)
 
-    # ---- part 2
+    # ---- part 2: at the speed and track of the largest span-peak difference of the ring
     conv = []
     if not a.quick and not a.skip_convergence:
-        base = {r["solver"]: r for r in results if r["speed"] == v_res and r["track"] == "german-low"}
-        conv = [("baseline", base["fe"]),
-                ("dt / 2", run(line, train, v_res, "fe", profile, dt / 2, h=h)),
-                ("h / 2, dt / 2", run(line, train, v_res, "fe", profile, dt / 2, h=h / 2))]
+        fe_of = {(r["speed"], r["track"]): r for r in results if r["label"] == "fe"}
+        worst = max((r for r in results if r["label"] == "ring"),
+                    key=lambda r: np.abs(pct(r["peaks"], fe_of[(r["speed"], r["track"])]["peaks"])).max())
+        vc, pc = worst["speed"], (profile if worst["track"] == "german-low" else None)
+        base = {r["label"]: r for r in results if r["speed"] == vc and r["track"] == worst["track"]}
+        fine = run(line, train, vc, "fe", pc, dt / 2, h=h / 2)
+        conv = [("baseline", base["fe"]), ("dt / 2", run(line, train, vc, "fe", pc, dt / 2, h=h)),
+                ("h / 2, dt / 2", fine)]
         for rail in ("clamped", "ring"):
             mr = rail_modes(line, train, rail)
             conv += [("baseline", base[rail]),
-                     ("mb = 4", run(line, train, v_res, rail, profile, dt, mb=4)),
-                     ("2 x rail wavenumber", run(line, train, v_res, rail, profile, dt, mb=mb,
-                                                 mr=rail_modes(line, train, rail, 2 * K_RAIL))),
-                     ("dt / 2", run(line, train, v_res, rail, profile, dt / 2, mb=mb, mr=mr))]
-        # the FE reference against the finest FE
-        fine = conv[2][1]
-        t2 = convergence_table(line, conv)
-        t2 += ("\nAgainst the finest FE (h / 2, dt / 2): " + "; ".join(
-            f"{lab}: span peaks ≤ {np.abs(100 * (r['peaks'] / fine['peaks'] - 1)).max():.3f} %, a_w "
-            f"{pct(r['a_w'], fine['a_w']):+.3f} %" for lab, r in
-            (("FE h = 0.5 m", base["fe"]), ("clamped", base["clamped"]), ("ring", base["ring"]))) + ".\n")
-        print(f"Convergence at v = {v_res:.1f} m/s, german-low (each row against its solver's baseline):\n\n" + t2)
+                     ("mb = 4", run(line, train, vc, rail, pc, dt, mb=4)),
+                     ("dt / 2", run(line, train, vc, rail, pc, dt / 2, mb=mb, mr=mr)),
+                     ("2 x rail wavenumber", run(line, train, vc, rail, pc, dt, mb=mb,
+                                                 mr=rail_modes(line, train, rail, 2 * K_RAIL)))]
+        conv += [("4 x rail wavenumber", base["ring-fine"]),
+                 ("4 x rail wavenumber, dt / 2", run(line, train, vc, "ring", pc, dt / 2, mb=mb, mr=mr_fine))]
+        t2 = (f"At v = {vc:.1f} m/s on the {worst['track']} track (the largest span-peak difference of the ring "
+              f"in the agreement table); finest FE: h = {h / 2:g} m, dt = {dt / 2:g} s.\n\n" + convergence_table(conv, fine))
+        print("Convergence:\n\n" + t2)
     else:
         t2 = ""
 
@@ -447,7 +472,7 @@ def main(argv=None):
     vv = np.array([r["speed"] for r in rows])
     dmax = np.array([r["dmf"].max() for r in rows])
     peaks = local_peaks(vv, dmax)
-    t3 = dmf_table(rows, peaks, res) if peaks else "(no interior DMF peak in the speeds run)\n"
+    t3 = dmf_table(peaks, f1, lb, VEHICLE_PRESETS["ice3"][1]) if peaks else "(no interior DMF peak in the speeds run)\n"
     if a.quick:
         t3 += "(--quick: three speeds, the peak is not resolved)\n"
     t3 += (f"\nStatic peaks of the four spans: " + ", ".join(f"{u * 1e3:.4f}" for u in u_st) + " mm. "
@@ -459,15 +484,15 @@ def main(argv=None):
     png = out_dir / f"viaduct_dmf{suffix}.png"
     dmf_figure(png, rows, res, f1, lb, VEHICLE_PRESETS["ice3"][1])
     atomic_write_text(out_dir / f"viaduct_dmf{suffix}.csv", csv_dmf(rows, u_st))
-    tagged = [(("agreement", "baseline"), r) for r in results] + [(("convergence", lab), r) for lab, r in conv
-                                                                     if lab != "baseline"]
+    tagged = [(("agreement", r["label"]), r) for r in results] + [
+        (("convergence", lab), r) for lab, r in conv if not any(r is q for q in results)]
     atomic_write_text(out_dir / f"fe_line_agreement{suffix}.csv", csv_runs(tagged))
     print(f"wrote {png}, {out_dir / f'viaduct_dmf{suffix}.csv'}, {out_dir / f'fe_line_agreement{suffix}.csv'}; "
           f"{time.perf_counter() - t_all:.0f} s in all")
     if a.update_docs:
-        text = ("### Agreement\n\n" + t1 + "\n### Convergence of the settings\n\n" +
-                f"At v = {v_res:.1f} m/s on the irregular track, each row against its solver's baseline "
-                "(first row):\n\n" + t2 + "\n### DMF of the viaduct\n\n" + t3)
+        text = (f"### Agreement\n\n`ring, 4 k`: the ring rail with mr = {mr_fine} (highest rail wavenumber "
+                f"4 x {K_RAIL:g} 1/m).\n\n" + t1 + "\n### Convergence of the settings\n\n" + t2 +
+                "\n### DMF of the viaduct\n\n" + t3)
         update_docs(Path(a.update_docs), text)
         print(f"updated {a.update_docs}")
 

@@ -73,7 +73,7 @@ def main(argv=None):
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from ttb_env.io import atomic_write_bytes
+        from ttb_env.io import atomic_save
 
         fig, ax = plt.subplots(figsize=(6, 3.6))
         L = [envs[f"{km:g} km"].task.line.length / 1000.0 for km in LENGTHS]
@@ -88,11 +88,7 @@ def main(argv=None):
         ax.legend(fontsize=8)
         ax.set_title("Cost of an env step against the line's length (same run)", fontsize=10)
         fig.tight_layout()
-        import io
-
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=120)
-        atomic_write_bytes(a.plot, buf.getvalue())
+        atomic_save(a.plot, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
         print("wrote", a.plot)
 
 

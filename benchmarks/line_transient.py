@@ -21,7 +21,6 @@ Passive runs (all commands 0) of ``ttb_env/Line-v0`` over the whole default line
 from __future__ import annotations
 
 import argparse
-import io
 
 import numpy as np
 from scipy.signal import welch
@@ -84,7 +83,7 @@ def main(argv=None):
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from ttb_env.io import atomic_write_bytes
+        from ttb_env.io import atomic_save
 
         fig, axes = plt.subplots(1, len(spectra), figsize=(4.2 * len(spectra), 3.4), squeeze=False)
         for ax, (v, ((f, p), (ff, pf), rate, rate_f)) in zip(axes[0], spectra.items()):
@@ -99,9 +98,7 @@ def main(argv=None):
         axes[0][0].legend(fontsize=7)
         fig.suptitle("Car-body acceleration spectra; red: mean rate of span entries/exits", fontsize=9)
         fig.tight_layout()
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=110)
-        atomic_write_bytes(a.plot, buf.getvalue())
+        atomic_save(a.plot, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
         print("wrote", a.plot)
 
 

@@ -67,7 +67,7 @@ class EnvCore:
         self.task = t = task
         self.physics = physics
         self.N = N = int(num_envs)
-        vm, cfg = t.vehicle_model, t.config
+        vm = t.vehicle_model
         self.n_act, self.n_obs = t.action_space.shape[0], t.observation_space.shape[0]
         check_memory(f"num_envs = {N} envs", N * self.bytes_per_env(task))
         self.u_now = np.zeros((N, self.n_act), np.float32)

@@ -700,19 +700,23 @@ def static_response(solver: CMSSolver, t, chunk: int | None = None) -> np.ndarra
     return out
 
 
+def passage_steps(s, duration: float | None = None) -> int:
+    """Steps of solver ``s`` over its passage (until the last axle leaves the window) or over ``duration`` [s]."""
+    if duration is None:
+        if s.speed == 0:
+            raise ValueError("duration = None is invalid at speed 0: give a duration > 0 [s]")
+        return s.n_steps_passage
+    if not np.isfinite(duration) or duration <= 0:
+        raise ValueError(f"duration = {duration!r} is invalid: valid range is (0, inf) [s]")
+    return int(np.ceil(duration / s.dt - 1e-9))
+
+
 def run_passage(s, duration: float | None = None):
     """Step solver ``s`` from its initial state over the passage (or ``duration`` [s]), recording every step.
 
     Returns ``t`` (nt,), ``q, qd, qdd`` (nt, n) and the integration wall time [s].
     """
-    if duration is None:
-        if s.speed == 0:
-            raise ValueError("duration = None is invalid at speed 0: give a duration > 0 [s]")
-        n = s.n_steps_passage
-    else:
-        if not np.isfinite(duration) or duration <= 0:
-            raise ValueError(f"duration = {duration!r} is invalid: valid range is (0, inf) [s]")
-        n = int(np.ceil(duration / s.dt - 1e-9))
+    n = passage_steps(s, duration)
     Q, Qd, Qdd = (np.empty((n + 1, s.n)) for _ in range(3))
     Q[0], Qd[0], Qdd[0] = s.q, s.qd, s.qdd
     t0 = _time.perf_counter()

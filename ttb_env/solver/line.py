@@ -22,7 +22,7 @@ import numpy as np
 
 from ..line import LineScenario
 from ..physics.line_track import LineTrackModel
-from .cms import CMSSolver
+from .cms import CMSSolver, passage_steps
 
 
 class LineSolver(CMSSolver):
@@ -186,14 +186,7 @@ def simulate_line(scenario: LineScenario, irregularity=None, duration: float | N
     """Run a passage over the line (until the last axle leaves it, or ``duration`` [s]); the other arguments
     as :class:`LineSolver`'s."""
     s = LineSolver(scenario, irregularity, irregularity_ramp, model, switch_every)
-    if duration is None:
-        if s.speed == 0:
-            raise ValueError("duration = None is invalid at speed 0: give a duration > 0 [s]")
-        n = s.n_steps_passage
-    else:
-        if not np.isfinite(duration) or duration <= 0:
-            raise ValueError(f"duration = {duration!r} is invalid: valid range is (0, inf) [s]")
-        n = int(np.ceil(duration / s.dt - 1e-9))
+    n = passage_steps(s, duration)
     nS = len(s.model.spans)
     U, C = np.empty((n + 1, nS)), np.empty((n + 1, s.Na))
     D, A = (np.empty((n + 1, s.Nv, s.n_i)) for _ in range(2))

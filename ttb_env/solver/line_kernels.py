@@ -32,7 +32,7 @@ from .step_kernels import (_nb_env_solve, _nb_hermite_at, _nb_irr_axle, _nb_keep
 @jit()
 def _nb_line_rows(e, k, state, const, line, tracks, irr, work):
     """Axle rows ``G, G', G''`` (Na, nB), ``Z`` and the irregularity of env ``e`` at its step ``k``."""
-    step_index, speed, x0, t_start = state[3], state[4], state[5], state[6]
+    speed, x0, t_start = state[4], state[5], state[6]
     d, dt, ramp, wlo, whi = const[0], const[1], const[3], const[4], const[5]
     cfg, P, rk, ramp_, rsin, sxs, stype, scol, Dpsi, px, ph, pseg, cj0, cj1 = line
     AR, BB, RR, EZ = tracks

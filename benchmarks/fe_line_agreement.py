@@ -34,6 +34,7 @@ solver" of FILE (refused with ``--quick``). Units SI; wall times are of one run 
 from __future__ import annotations
 
 import argparse
+import csv
 import io
 import math
 import sys
@@ -298,29 +299,33 @@ def dmf_table(peaks, f1, lb, coach) -> str:
     return out.getvalue()
 
 
+def _csv(head, rows) -> str:
+    buf = io.StringIO()
+    wr = csv.writer(buf, lineterminator="\n")
+    wr.writerow(head)
+    wr.writerows(rows)
+    return buf.getvalue()
+
+
 def csv_runs(results) -> str:
     n = len(results[0][1]["peaks"])
     head = ["part", "setting", "solver", "speed_m_s", "track", "mb", "mr", "k_max_1_m", "dt_s", "h_m"] + \
         [f"peak_span{j + 1}_mm" for j in range(n)] + ["a_w_m_s2", "body_acc_peak_m_s2", "steps", "wall_s"]
-    lines = [",".join(head)]
-    for (part, label), r in results:
-        f = lambda x: "" if x is None else f"{x:.6g}"  # noqa: E731
-        lines.append(",".join([part, label, r["solver"], f"{r['speed']:.4g}", r["track"], f(r["mb"]), f(r["mr"]),
-                               f(r["k_max"]), f"{r['dt']:g}", f(r["h"])] + [f"{p * 1e3:.6f}" for p in r["peaks"]] +
-                              [f"{r['a_w']:.6g}", f"{r['acc_peak']:.6g}", str(r["steps"]), f"{r['wall']:.2f}"]))
-    return "\n".join(lines) + "\n"
+    f = lambda x: "" if x is None else f"{x:.6g}"  # noqa: E731
+    rows = [[part, label, r["solver"], f"{r['speed']:.4g}", r["track"], f(r["mb"]), f(r["mr"]), f(r["k_max"]),
+             f"{r['dt']:g}", f(r["h"])] + [f"{p * 1e3:.6f}" for p in r["peaks"]] +
+            [f"{r['a_w']:.6g}", f"{r['acc_peak']:.6g}", str(r["steps"]), f"{r['wall']:.2f}"]
+            for (part, label), r in results]
+    return _csv(head, rows)
 
 
 def csv_dmf(rows, u_static) -> str:
     n = len(u_static)
     head = ["speed_m_s"] + [f"dmf_span{j + 1}" for j in range(n)] + ["dmf_max"] + \
         [f"u_dyn_span{j + 1}_mm" for j in range(n)] + [f"u_static_span{j + 1}_mm" for j in range(n)] + ["wall_s"]
-    lines = [",".join(head)]
-    for r in rows:
-        lines.append(",".join([f"{r['speed']:.4g}"] + [f"{d:.6f}" for d in r["dmf"]] + [f"{r['dmf'].max():.6f}"] +
-                              [f"{u * 1e3:.6f}" for u in r["u"]] + [f"{u * 1e3:.6f}" for u in u_static] +
-                              [f"{r['wall']:.2f}"]))
-    return "\n".join(lines) + "\n"
+    return _csv(head, [[f"{r['speed']:.4g}"] + [f"{d:.6f}" for d in r["dmf"]] + [f"{r['dmf'].max():.6f}"] +
+                       [f"{u * 1e3:.6f}" for u in r["u"]] + [f"{u * 1e3:.6f}" for u in u_static] + [f"{r['wall']:.2f}"]
+                       for r in rows])
 
 
 def dmf_figure(path, rows, res, f1, lb, coach):
@@ -339,7 +344,7 @@ def dmf_figure(path, rows, res, f1, lb, coach):
         if lo <= vr <= hi:
             ax.axvline(vr, color="k", ls="--", lw=0.9)
             ax.text(vr, ax.get_ylim()[1], f" i={i}", va="top", ha="left", fontsize=8)
-    for i in range(1, 8):
+    for i in range(1, 11):
         vd = f1 * coach / i
         if lo <= vd <= hi:
             ax.axvline(vd, color="0.6", ls=":", lw=0.9)
@@ -349,7 +354,7 @@ def dmf_figure(path, rows, res, f1, lb, coach):
     ax.set_ylabel("DMF = max |u_mid| / max |u_mid, static|")
     ax.set_title("4 x 24 m viaduct, two ICE3 coaches, ring rail, smooth track")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(0.0, 0.9))
     atomic_save(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
 
@@ -437,8 +442,11 @@ def main(argv=None):
                                                  mr=rail_modes(line, train, rail, 2 * K_RAIL)))]
         conv += [("4 x rail wavenumber", base["ring-fine"]),
                  ("4 x rail wavenumber, dt / 2", run(line, train, vc, "ring", pc, dt / 2, mb=mb, mr=mr_fine))]
+        r4, r4h = base["ring-fine"], conv[-1][1]
+        note = (f"\nThe ring with 4 x the rail wavenumber: dt / 2 changes its span peaks by at most "
+                f"{np.abs(pct(r4h['peaks'], r4['peaks'])).max():.3f} % and a_w by {pct(r4h['a_w'], r4['a_w']):+.3f} %.\n")
         t2 = (f"At v = {vc:.1f} m/s on the {worst['track']} track (the largest span-peak difference of the ring "
-              f"in the agreement table); finest FE: h = {h / 2:g} m, dt = {dt / 2:g} s.\n\n" + convergence_table(conv, fine))
+              f"in the agreement table); finest FE: h = {h / 2:g} m, dt = {dt / 2:g} s.\n\n" + convergence_table(conv, fine) + note)
         print("Convergence:\n\n" + t2)
     else:
         t2 = ""
@@ -482,7 +490,7 @@ def main(argv=None):
     print("\nDMF of the viaduct (ring rail, smooth track):\n\n" + t3)
 
     png = out_dir / f"viaduct_dmf{suffix}.png"
-    dmf_figure(png, rows, res, f1, lb, VEHICLE_PRESETS["ice3"][1])
+    dmf_figure(png, rows, resonance_speeds(f1, lb, 10), f1, lb, VEHICLE_PRESETS["ice3"][1])
     atomic_write_text(out_dir / f"viaduct_dmf{suffix}.csv", csv_dmf(rows, u_st))
     tagged = [(("agreement", r["label"]), r) for r in results] + [
         (("convergence", lab), r) for lab, r in conv if not any(r is q for q in results)]

@@ -127,3 +127,22 @@ def test_bad_line_key_is_refused():
     short = Line((Track(30.0), typical_span(15.0), Track(30.0)))
     with pytest.raises(ValueError, match=r"segments\[0\].length = 30.0 is invalid"):
         TrainTrackBridgeEnv(line=short)
+
+
+@pytest.mark.parametrize("backend", ["compiled", "exact"])
+def test_line_vector_env_equals_single_envs_across_autoresets(backend):
+    """The natively batched env over a line (every sub-env in its own configuration of spans) against
+    SyncVectorEnv of single envs, through episode ends and NEXT_STEP autoresets: bit for bit with compiled
+    singles, to the exact physics' tolerance with exact ones."""
+    from test_vector import _compare_to_sync
+
+    n_done = _compare_to_sync("ttb_env/Line-v0", 2, 900, seed=11, backend=backend, line=_short_line(),
+                              speed_range=(80.0, 90.0), **FAST)
+    assert n_done >= 3
+
+
+def test_line_env_errors_name_the_env_keys():
+    with pytest.raises(ValueError, match=r"line_lead = 1.0 is invalid"):
+        TrainTrackBridgeEnv(line="default", line_lead=1.0)
+    with pytest.raises(ValueError, match=r"line_ring_length = 100.0 is invalid"):
+        TrainTrackBridgeEnv(line="default", line_ring_length=100.0)

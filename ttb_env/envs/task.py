@@ -190,9 +190,16 @@ class Task:
         line.check_train(train)
         x_start = self.l0_min + train.length
         self.x_end_last = line.length - self.l0_min
-        self.base_scenario = LineScenario(line, train, lo, x_start, solver, rail="ring", lead=cfg["line_lead"],
-                                          trail=cfg["line_trail"], ring_length=cfg["line_ring_length"])
-        self.base_scenario.replace(speed=hi)  # (the time step's checks at the top speed)
+        try:
+            self.base_scenario = LineScenario(line, train, lo, x_start, solver, rail="ring", lead=cfg["line_lead"],
+                                              trail=cfg["line_trail"], ring_length=cfg["line_ring_length"])
+            self.base_scenario.replace(speed=hi)  # (the time step's checks at the top speed)
+        except ValueError as exc:  # in the env's own words: its keys, not the scenario's fields
+            msg = str(exc)
+            for field_, key in (("LineScenario.lead", "line_lead"), ("LineScenario.trail", "line_trail"),
+                                ("LineScenario.ring_length", "line_ring_length")):
+                msg = msg.replace(field_, f"TrainTrackBridgeEnv: {key}")
+            raise ValueError(msg) from None
         self.track_model = LineTrackModel(self.base_scenario)
         self.line_keys = line_keys(self.track_model)
         self.key_index = {k: i for i, k in enumerate(self.line_keys)}

@@ -92,12 +92,31 @@ def _smoke():
     )
 
 
+LINE_ID, VIADUCT_ID = "ttb_env/Line-v0", "ttb_env/Viaduct-v0"
+
+
+def _lines():
+    """The 3.3 km default line at three speeds and the 10 x 24 m viaduct at its resonances v = f1 L / i
+    (i = 2: 72.9 m/s, i = 3: 48.6 m/s) and above, on both German spectra (one irregularity seed each)."""
+    out = []
+    for env_id, tag, speeds in ((LINE_ID, "line", (50.0, 70.0, 88.0)), (VIADUCT_ID, "viaduct", (48.6, 72.9, 85.0))):
+        for v in speeds:
+            for spec in ("german-low", "german-high"):
+                seed = 20_000 + 100 * len(out)
+                out.append(BenchScenario(f"{tag}-v{v:g}-{spec}", env_id, v, spec, seed, seed, {}, (tag, spec)))
+    return tuple(out)
+
+
 SUITES = {
     "smoke": Suite("smoke", "v0", _smoke(), "two short scenarios for CI (coarse rail: mr = 8)"),
     "standard": Suite("standard", "v0", _standard(),
                       "28 episodes: two bridges (20 m, 30 m), three speeds each (incl. the 30 m span's "
                       "resonance), German low and high interference spectra with two irregularity seeds, "
                       "and FRA class 5 at one speed per bridge"),
+    "lines": Suite("lines", "v0", _lines(),
+                   "12 episodes over lines of bridges: the 3.3 km default line (Line-v0) at 50, 70, 88 m/s and the "
+                   "10 x 24 m viaduct (Viaduct-v0) at its resonances 48.6, 72.9 m/s and at 85 m/s, German low and "
+                   "high interference"),
 }
 
 

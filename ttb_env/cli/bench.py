@@ -20,7 +20,7 @@ DEFAULT_LOADER = "agents.evaluation:load_policy"
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``bench`` on the ``ttb`` parser's ``subparsers``."""
     b = subparsers.add_parser("bench", help="run a benchmark suite for several policies; JSON, CSV, leaderboard, plots")
-    b.add_argument("--suite", default="standard", help="suite name: smoke, standard (default %(default)s)")
+    b.add_argument("--suite", default="standard", help="suite name: smoke, standard, lines (default %(default)s)")
     b.add_argument("--policy", action="append", required=True,
                    help="a baseline name (passive, softest, skyhook, skyhook-onoff, groundhook, hybrid) or an SB3 "
                         "model .zip; repeat for several")

@@ -33,15 +33,20 @@ def block_line(km: float) -> Line:
     return Line((Track(125.0), *block * n, Track(125.0)), name=f"blocks-{n}")
 
 
-def steps_per_second(env, n_steps: int, seed: int) -> float:
+def steps_per_second(env, n_steps: int, seed: int) -> tuple:
+    """``(steps/s with resets, steps/s of the steps alone)`` over ``n_steps`` random steps."""
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
+    t_reset = 0.0
     t0 = time.perf_counter()
     for _ in range(n_steps):
         _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, env.action_space.shape))
         if term or trunc:
+            t1 = time.perf_counter()
             env.reset()
-    return n_steps / (time.perf_counter() - t0)
+            t_reset += time.perf_counter() - t1
+    total = time.perf_counter() - t0
+    return n_steps / total, n_steps / (total - t_reset)
 
 
 def main(argv=None):
@@ -60,13 +65,16 @@ def main(argv=None):
     for r in range(a.rounds):
         for name, env in envs.items():
             sps[name].append(steps_per_second(env, a.steps, r))
-    med = {name: float(np.median(v)) for name, v in sps.items()}
-    base = med["TrainTrackBridge-v0"]
-    print(f"{'env':<22}{'length [m]':>11}{'steps/s (median)':>18}{'us/step':>9}{'cost / default env':>20}")
+    med = {name: float(np.median([x[0] for x in v])) for name, v in sps.items()}
+    med_step = {name: float(np.median([x[1] for x in v])) for name, v in sps.items()}
+    base, base_step = med["TrainTrackBridge-v0"], med_step["TrainTrackBridge-v0"]
+    print(f"{'env':<22}{'length [m]':>11}{'steps/s (median)':>18}{'us/step':>9}{'cost / default env':>20}"
+          f"{'steps alone: us/step':>22}{'cost / default':>16}")
     for name, env in envs.items():
         line = env.task.line
         length = line.length if line is not None else float("nan")
-        print(f"{name:<22}{length:>11.0f}{med[name]:>18.0f}{1e6 / med[name]:>9.1f}{base / med[name]:>20.2f}")
+        print(f"{name:<22}{length:>11.0f}{med[name]:>18.0f}{1e6 / med[name]:>9.1f}{base / med[name]:>20.2f}"
+              f"{1e6 / med_step[name]:>22.1f}{base_step / med_step[name]:>16.2f}")
     if a.plot:
         import matplotlib
 
@@ -78,7 +86,10 @@ def main(argv=None):
         fig, ax = plt.subplots(figsize=(6, 3.6))
         L = [envs[f"{km:g} km"].task.line.length / 1000.0 for km in LENGTHS]
         cost = [1e6 / med[f"{km:g} km"] for km in LENGTHS]
-        ax.plot(L, cost, "o-", label="line (ring rail), compiled")
+        cost_step = [1e6 / med_step[f"{km:g} km"] for km in LENGTHS]
+        ax.plot(L, cost, "o-", label="line (ring rail), compiled, resets included")
+        ax.plot(L, cost_step, "s--", label="the steps alone")
+        ax.plot([envs["Line-v0"].task.line.length / 1000.0], [1e6 / med["Line-v0"]], "*", ms=10, label="Line-v0")
         ax.axhline(1e6 / base, color="k", ls="--", label="TrainTrackBridge-v0 (one span)")
         ax.axhline(2e6 / base, color="r", ls=":", label="2 x TrainTrackBridge-v0")
         ax.set_xscale("log")

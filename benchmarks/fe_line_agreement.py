@@ -2,21 +2,24 @@
 
 One line of 555 m with two single spans (15 m, 40 m) and a viaduct of four 24 m spans (1 m joints),
 every span a ``typical_span``; two ICE3 coaches standing on the first track segment in static
-equilibrium of the whole coupled system at t = 0 (``x_start`` = train length + 10 m). Three solvers run
-the same passages:
+equilibrium of the whole coupled system at t = 0 (``x_start`` = train length + 10 m). Four runs of the same passage:
 
 * ``fe``: :func:`ttb_env.solver.fem_line.simulate_fe_line` (Hermite rail and spans, element size ``h``);
 * ``clamped``: :func:`ttb_env.solver.line.simulate_line`, the clamped modes of the whole line's rail;
-* ``ring``: the same with the ring rail (Fourier modes, only the spans near the train in the model).
+* ``ring``: the same with the ring rail (Fourier modes, only the spans near the train in the model);
+* ``ring-fine`` ("ring, 4 k"): the ring with four times the highest rail wavenumber.
+
+The rail bases keep modes up to the wavenumber ``K_RAIL`` = 0.7 1/m (``LineScenario.rail_wavenumber_max``).
 
 Part 1 (agreement): three speeds (one the viaduct's resonance v = f1 L / 2), a smooth track and one
-German low-interference irregularity (the same profile object for all three solvers): every span's peak
+German low-interference irregularity (the same profile object for every solver): every span's peak
 |mid-span deflection| and the ISO 2631-1 Wk-weighted r.m.s. a_w of the first car's body-centre vertical
 acceleration, with the wall time of each run. Every passage ends when the first axle is 10 m before the
 end of the line (the last axle then 65 m past the last span), so no axle leaves the line.
 
-Part 2 (convergence, at the resonance speed on the irregular track): span modes ``mb`` 4 vs 8, twice the
-rail modes, dt halved for all three solvers, and the FE mesh halved (h = 0.25 m with dt / 2).
+Part 2 (convergence, at the speed and track where the ring's span peaks differ most from the FE): span
+modes ``mb`` 4 vs 8, twice (and, for the ring, four times) the rail wavenumber, dt halved for every solver,
+and the FE mesh halved (h = 0.25 m with dt / 2, the reference of the last columns).
 
 Part 3 (DMF): the dynamic amplification of the viaduct's spans against speed with the ring rail and no
 irregularity, DMF = max |u_mid(t)| / max |u_mid,static| per span, the static one from
@@ -234,7 +237,8 @@ def agreement_tables(line, results, speeds, labels) -> str:
     w("\nCar-body a_w (ISO 2631-1 Wk, first car, body centre) [m/s²], its difference from the FE [%], "
       "and the wall time of each run [s]:\n\n")
     w("| v [m/s] | track | " + " | ".join(f"a_w {LABELS[k]}" for k in labels) + " | " +
-      " | ".join(f"{LABELS[k]} − FE" for k in others) + " | " + " | ".join(f"wall {LABELS[k]}" for k in labels) + " |\n")
+      " | ".join(f"{LABELS[k]} − FE" for k in others) + " | " +
+      " | ".join(f"wall {LABELS[k]}" for k in labels) + " |\n")
     w("|---|---|" + "---|" * (2 * len(labels) + len(others)) + "\n")
     for v in speeds:
         for track in ("smooth", "german-low"):
@@ -265,7 +269,8 @@ def convergence_table(conv, ref) -> str:
     """Each setting against its solver's baseline (the first row of that solver) and against ``ref``."""
     out = io.StringIO()
     w = out.write
-    w("| solver | setting | mb | mr (k_max [1/m]) | dt [s] | h [m] | Δ peak vs baseline [%] | Δ a_w vs baseline [%] | "
+    w("| solver | setting | mb | mr (k_max [1/m]) | dt [s] | h [m] | Δ peak vs baseline [%] | "
+      "Δ a_w vs baseline [%] | "
       "Δ peak vs finest FE [%] | Δ a_w vs finest FE [%] | wall [s] |\n")
     w("|---|---|---|---|---|---|---|---|---|---|---|\n")
     base = {}
@@ -286,7 +291,8 @@ def dmf_table(peaks, f1, lb, coach) -> str:
     """The DMF peaks against the nearest v = f1 L / i (span L) and v = f1 d / i (coach length d)."""
     out = io.StringIO()
     w = out.write
-    w(f"| DMF peak at v [m/s] | DMF (largest of the 4 spans) | nearest f1 L / i [m/s] (i), L = {lb:g} m | difference [%] | "
+    w(f"| DMF peak at v [m/s] | DMF (largest of the 4 spans) | nearest f1 L / i [m/s] (i), L = {lb:g} m | "
+      f"difference [%] | "
       f"nearest f1 d / i [m/s] (i), d = {coach:g} m | difference [%] |\n")
     w("|---|---|---|---|---|---|\n")
     for vp, yp in peaks:
@@ -394,8 +400,9 @@ def main(argv=None):
     dt, h = (1e-3, 1.0) if a.quick else (5e-4, 0.5)
     mb = 6 if a.quick else 8  # dt <= half the period of mode mb of the 15 m span (LineScenario's check)
     profile = make_profile(line)
-    print(f"line {line.length:g} m; spans " + ", ".join(f"{p.segment.lb:g} m at {p.x_start:g}-{p.x_end:g} m "
-                                                        f"(f1 = {p.segment.frequency(1):.2f} Hz)" for p in line.bridges))
+    print(f"line {line.length:g} m; spans " + ", ".join(
+        f"{p.segment.lb:g} m at {p.x_start:g}-{p.x_end:g} m (f1 = {p.segment.frequency(1):.2f} Hz)"
+        for p in line.bridges))
     print(f"viaduct: {via.n} x {lb:g} m, f1 = {f1:.3f} Hz, v = f1 L / i = " +
           ", ".join(f"{x:.1f}" for x in res) + " m/s; train " + f"{train.length:.2f} m, 2 ICE3 coaches")
     for rail in ("clamped", "ring"):
@@ -444,9 +451,11 @@ def main(argv=None):
                  ("4 x rail wavenumber, dt / 2", run(line, train, vc, "ring", pc, dt / 2, mb=mb, mr=mr_fine))]
         r4, r4h = base["ring-fine"], conv[-1][1]
         note = (f"\nThe ring with 4 x the rail wavenumber: dt / 2 changes its span peaks by at most "
-                f"{np.abs(pct(r4h['peaks'], r4['peaks'])).max():.3f} % and a_w by {pct(r4h['a_w'], r4['a_w']):+.3f} %.\n")
+                f"{np.abs(pct(r4h['peaks'], r4['peaks'])).max():.3f} % and a_w by "
+                f"{pct(r4h['a_w'], r4['a_w']):+.3f} %.\n")
         t2 = (f"At v = {vc:.1f} m/s on the {worst['track']} track (the largest span-peak difference of the ring "
-              f"in the agreement table); finest FE: h = {h / 2:g} m, dt = {dt / 2:g} s.\n\n" + convergence_table(conv, fine) + note)
+              f"in the agreement table); finest FE: h = {h / 2:g} m, dt = {dt / 2:g} s.\n\n" +
+              convergence_table(conv, fine) + note)
         print("Convergence:\n\n" + t2)
     else:
         t2 = ""

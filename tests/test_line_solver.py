@@ -170,3 +170,15 @@ def test_ring_line_solver_agrees_with_the_fe_line_solver():
     a_ring = weighted_rms(ring.body_acceleration(0), 1.0 / dt)
     a_fe = weighted_rms(fe.vehicle_acceleration()[:, 0, :] @ fe.solver.vehicle.body_point_row(0, 0.0), 1.0 / dt)
     assert a_fe > 5e-3 and abs(a_ring / a_fe - 1.0) <= 0.02
+
+
+def test_static_state_takes_the_spans_the_train_needs_at_that_time():
+    train = TrainParams(ICE3, 2, ICE3_LEN)
+    sc = LineScenario(_viaduct_line(2), train=train, speed=20.0, x_start=train.length + 10.0, rail="ring",
+                      solver=SolverParams(mb=4, mr=31, dt=1e-3, initial="static"))
+    s = LineSolver(sc)
+    t = (150.0 - sc.x0) / sc.speed            # first axle on the first span
+    there = LineSolver(sc.replace(x_start=150.0))
+    q = s.static_state(t)
+    assert np.allclose(q, there.static_state(), rtol=0, atol=1e-12 * np.abs(q).max())
+    assert np.abs(q[: s.tb.mb]).max() > 0     # the loaded span deflects (its slot, that configuration's)

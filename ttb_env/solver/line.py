@@ -127,6 +127,21 @@ class LineSolver(CMSSolver):
         self._switch(key)
         return True
 
+    def static_state(self, t=None) -> np.ndarray:
+        """Static equilibrium ``q`` with the train where it is at ``t`` [s] (default now), with the spans the train
+        needs there in the model (their slots as in that configuration), shape (n,)."""
+        t = self.t if t is None else t
+        k = int(round((t - self.t_start) / self.dt))
+        key = self.model.active_key(self.front(k))
+        if key == self._key:
+            return super().static_state(t)
+        tb = self.tb
+        self.tb = self.model.configuration(key)
+        try:
+            return super().static_state(t)
+        finally:
+            self.tb = tb
+
     # ---------------------------------------------------------------- outputs
 
     def span_displacement(self, xi: float = 0.5) -> np.ndarray:

@@ -146,3 +146,14 @@ def test_line_env_errors_name_the_env_keys():
         TrainTrackBridgeEnv(line="default", line_lead=1.0)
     with pytest.raises(ValueError, match=r"line_ring_length = 100.0 is invalid"):
         TrainTrackBridgeEnv(line="default", line_ring_length=100.0)
+
+
+def test_line_env_pickles_to_an_equal_env():
+    import pickle
+
+    env = _env()
+    clone = pickle.loads(pickle.dumps(env))
+    acts = np.random.default_rng(3).uniform(-1, 1, (300,) + env.action_space.shape)
+    a, _ = _episode(env, 21, acts)
+    b, _ = _episode(clone, 21, acts)
+    assert np.array_equal(a, b) and clone.task.line == env.task.line

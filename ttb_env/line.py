@@ -1,8 +1,10 @@
 """A railway line: plain track and simply supported bridge spans in a row, under one continuous rail.
 
 The data model of a line with several bridges and viaducts (issue 16, point 1): validated,
-immutable parameters and the geometry derived from them.  The solver and the environments do
-not use it yet; ``docs/lines.md`` describes the model, the rules and the presets.
+immutable parameters and the geometry derived from them, and :class:`LineScenario` (a train over a
+line), which the line solvers (``ttb_env.solver.line``, ``ttb_env.solver.batched_line``,
+``ttb_env.solver.fem_line``) and the line environments take; ``docs/lines.md`` describes the model, the
+rules and the presets, ``docs/method.md`` §9 the method.
 
 Every field is in SI units (m, kg, N, s) and every object is validated on construction: a bad
 value raises :class:`ValueError` naming the field, its value and the valid range, as in
@@ -21,6 +23,7 @@ Objects
 ``Line``       the ordered segments and the rail shared by all of them (``rail_EI``, ...)
 ``Placed``     a segment with its position on a line
 ``Viaduct``    two or more equal spans in a row on a line
+``LineScenario`` a train over a line: speed, start, solver settings, rail model (clamped or ring)
 
 Functions: :func:`viaduct` (n equal spans), :func:`typical_span` (a representative span of a
 high-speed line), :func:`frequency_limits` (EN 1991-2 Fig. 6.10), :func:`resonance_speeds`,

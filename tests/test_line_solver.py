@@ -182,3 +182,24 @@ def test_static_state_takes_the_spans_the_train_needs_at_that_time():
     q = s.static_state(t)
     assert np.allclose(q, there.static_state(), rtol=0, atol=1e-12 * np.abs(q).max())
     assert np.abs(q[: s.tb.mb]).max() > 0     # the loaded span deflects (its slot, that configuration's)
+
+
+def test_batched_line_reset_of_envs_in_different_configurations():
+    """Envs starting where different spans are in the model reset in groups, each with its own speed and
+    irregularity profile, to the state an exact solver started there has; a bad speed is refused."""
+    from ttb_env.solver.batched_line import BatchedLineSolver
+
+    train = TrainParams(ICE3, 2, ICE3_LEN)
+    xs = np.linspace(-50.0, 500.0, 4001)
+    prof = (xs, _wave(0.0)(xs))
+    sc = LineScenario(_viaduct_line(2), train=train, speed=60.0, rail="ring", x_start=train.length + 10.0,
+                      solver=SolverParams(mb=4, mr=31, dt=1e-3, initial="static"))
+    fast = BatchedLineSolver(sc, 2)
+    x0 = np.array([train.length + 10.0, 150.0])
+    fast.reset(speed=np.array([60.0, 80.0]), x0=x0, irregularity=[None, prof])
+    assert fast.cfg[0] != fast.cfg[1]
+    for e, (v, p) in enumerate(((60.0, None), (80.0, prof))):
+        ref = LineSolver(sc.replace(speed=v, x_start=float(x0[e])), p, model=fast.model)
+        assert np.allclose(fast.q[e], ref.q, rtol=0, atol=1e-9 * np.abs(ref.q).max())
+    with pytest.raises(ValueError, match=r"speed = .* is invalid"):
+        fast.reset(speed=np.array([-1.0, 60.0]), x0=x0)

@@ -136,7 +136,7 @@ class EnvCore:
         lo, hi = task.visit_range(task.speed_range[1])
         n_irr = (hi - lo) * 40.0 + 200
         blocks = task.Nv * (13 * vm.n_i ** 2 + 8 * vm.n_i * vm.n_a + 4 * vm.n_a ** 2)
-        n_rows = 3 if task.line is None else task.track_model.n_slots
+        n_rows = task.deck_rows()[0].shape[1]
         return 8.0 * (n_rec * (task.Nv + n_rows) + 12 * n + blocks + 5 * n_irr + task.observation_space.shape[0])
 
     # the groups' fields by name (one arena holds them all): core.E.sum_az2, core.P.q, core.F.D

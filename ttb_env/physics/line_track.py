@@ -28,7 +28,6 @@ span ``j`` occupies slot ``j mod S`` while it is in the model.
 
 from __future__ import annotations
 
-import bisect
 import math
 
 import numpy as np
@@ -137,8 +136,8 @@ class LineTrackModel:
             self.spans.append(_Span(j, p, self.mb_span, self.EI, self.kf, left, right))
         # a span is in the model while the first axle's x is in [on_j, off_j] (ring) - always (clamped)
         Lt = sc.train.length
-        self._on = [s.a - sc.lead for s in self.spans]
-        self._off = [s.b + Lt + sc.trail for s in self.spans]
+        self._on = np.array([s.a - sc.lead for s in self.spans], float)
+        self._off = np.array([s.b + Lt + sc.trail for s in self.spans], float)
         self.n_slots = max(1, self._most_at_once())
         self._blocks, self._pairs, self._configs = {}, {}, {}
 
@@ -157,20 +156,27 @@ class LineTrackModel:
     def _most_at_once(self) -> int:
         if not self.ring:
             return len(self.spans)
-        return max((len(range(*self._range(x))) for x in self._on), default=0)
+        j0, j1 = self.active_ranges(self._on)
+        return int((j1 - j0).max(initial=0))
 
-    def _range(self, x_front: float) -> tuple:
-        """``(j0, j1 + 1)``: the spans in the model with the first axle at ``x_front`` [m]."""
+    def active_ranges(self, x_front):
+        """``(j0, j1 + 1)`` as two int arrays of ``x_front``'s shape: the spans in the model with the first axle at
+        ``x_front`` [m] (the one rule: span ``j`` is in while ``on_j <= x_front <= off_j``)."""
+        x = np.asarray(x_front, float)
         if not self.ring:
-            return 0, len(self.spans)
-        j0 = bisect.bisect_left(self._off, x_front)   # first span not yet left
-        j1 = bisect.bisect_right(self._on, x_front)   # spans already entered
-        return j0, max(j0, j1)
+            return np.zeros(x.shape, np.int64), np.full(x.shape, len(self.spans), np.int64)
+        j0 = np.searchsorted(self._off, x, "left")                 # first span not yet left
+        return j0, np.maximum(j0, np.searchsorted(self._on, x, "right"))  # spans already entered
 
     def active_key(self, x_front: float) -> tuple:
         """Key of the configuration with the first axle at ``x_front`` [m]: the indices of the spans in the
         model, ``(j0, j1 + 1)`` (empty when ``j0 == j1 + 1``)."""
-        return self._range(x_front)
+        j0, j1 = self.active_ranges(x_front)
+        return int(j0), int(j1)
+
+    def changed_slots(self, old_key: tuple, new_key: tuple) -> list:
+        """Rows of ``q_B`` whose span changes between two configurations (the spans leaving and entering)."""
+        return [self.slot(j) for j in sorted(set(range(*old_key)) ^ set(range(*new_key)))]
 
     def slot(self, j: int) -> slice:
         """Rows of span ``j`` in ``q_B`` while it is in the model."""

@@ -59,7 +59,25 @@ from ..physics.vehicles import build_vehicle
 from .newmark import NewmarkCoefficients
 from .step_kernels import _nb_put_coefficients, _nb_steps, _nb_steps_par
 
-__all__ = ["ShapeTable", "BatchedCMSSolver", "hermite_weights"]
+__all__ = ["ShapeTable", "BatchedCMSSolver", "hermite_weights", "arrow_blocks"]
+
+
+# --------------------------------------------------------------------------- the track solve's arrow blocks
+
+
+def arrow_blocks(tb, A0):
+    """The blocks of the compiled arrow-structured track solve of a track model ``tb`` (``M_B``, ``C_B``, ``mb``;
+    the rail-rail blocks diagonal) and its Newmark matrix ``A0 = K_B + a0 M_B + a1 C_B``: ``AR = [M_br, C_br,
+    A_br]`` (3, mb, mr), ``BB = [M_bb, C_bb, S^{-1}]`` (3, mb, mb) with the Schur complement ``S = A_bb -
+    A_br D^{-1} A_br^T``, ``RR = [diag M_rr, diag C_rr, D^{-1}]`` (3, mr)."""
+    mb = tb.mb
+    d_inv = 1.0 / np.diag(A0)[mb:]
+    A_br = A0[:mb, mb:]
+    S_inv = np.linalg.inv(A0[:mb, :mb] - (A_br * d_inv) @ A_br.T)
+    AR = np.stack([tb.M_B[:mb, mb:], tb.C_B[:mb, mb:], A_br])
+    BB = np.stack([tb.M_B[:mb, :mb], tb.C_B[:mb, :mb], S_inv])
+    RR = np.stack([np.diag(tb.M_B)[mb:], np.diag(tb.C_B)[mb:], d_inv])
+    return AR, BB, RR
 
 
 # --------------------------------------------------------------------------- quintic Hermite
@@ -437,12 +455,7 @@ class BatchedCMSSolver:
         self.arrow = bool(mb < nB and all(np.abs(b).max() <= 1e-12 * np.abs(m).max()
                                            for b, m in zip(blocks, (tb.M_B, tb.C_B, A0))))
         if self.arrow:
-            d_inv = 1.0 / np.diag(A0)[mb:]
-            A_br = A0[:mb, mb:]
-            S_inv = np.linalg.inv(A0[:mb, :mb] - (A_br * d_inv) @ A_br.T)
-            self.AR = np.stack([tb.M_B[:mb, mb:], tb.C_B[:mb, mb:], A_br])
-            self.BB = np.stack([tb.M_B[:mb, :mb], tb.C_B[:mb, :mb], S_inv])
-            self.RR = np.stack([np.diag(tb.M_B)[mb:], np.diag(tb.C_B)[mb:], d_inv])
+            self.AR, self.BB, self.RR = arrow_blocks(tb, A0)
         else:
             self.AR, self.BB, self.RR = np.zeros((3, 1, 1)), np.zeros((3, 1, 1)), np.zeros((3, 1))
         cost_woodbury = Na * Na * nB + Na ** 3 / 3 + 8 * Na * nB + 2 * nB * nB  # multiply-adds per step

@@ -24,7 +24,7 @@ import numpy as np
 from ..jit import numba as _numba
 from ..line import LineScenario
 from ..physics.line_track import LineTrackModel
-from .batched import BatchedCMSSolver, ShapeTable
+from .batched import BatchedCMSSolver, ShapeTable, arrow_blocks
 from .line_kernels import _nb_line_rows, _nb_line_steps, _nb_line_steps_par
 from .newmark import initial_acceleration
 from .step_kernels import _nb_workspace_at, _nb_workspace_size
@@ -112,7 +112,6 @@ class BatchedLineSolver(BatchedCMSSolver):
         self.configs = [m.configuration(k) for k in self.keys]
         n1 = len(m.spans) + 1
         self._codes = np.array([j0 * n1 + j1 for j0, j1 in self.keys], np.int64)  # increasing along the line
-        self._on, self._off = np.array(m._on, float), np.array(m._off, float)
         c0 = self.key_index[m.active_key(self.scenario.x0)]
         self.cfg = np.full(self._n_envs, c0, np.int64)
         self._k_next = np.zeros(self._n_envs, np.int64)  # block start at which each env checks its configuration
@@ -130,13 +129,8 @@ class BatchedLineSolver(BatchedCMSSolver):
         self.A0_invs = np.zeros((n_cfg, mbt + mr, mbt + mr))
         for c, tb in enumerate(self.configs):
             A0 = tb.K_B + a0 * tb.M_B + a1 * tb.C_B
-            d_inv = 1.0 / np.diag(A0)[mbt:]
-            A_br = A0[:mbt, mbt:]
-            S_inv = np.linalg.inv(A0[:mbt, :mbt] - (A_br * d_inv) @ A_br.T)
-            self.AR[c] = np.stack([tb.M_B[:mbt, mbt:], tb.C_B[:mbt, mbt:], A_br])
-            self.BB[c] = np.stack([tb.M_B[:mbt, :mbt], tb.C_B[:mbt, :mbt], S_inv])
-            self.RR[c] = np.stack([np.diag(tb.M_B)[mbt:], np.diag(tb.C_B)[mbt:], d_inv])
-            self.EZ[c] = A_br * d_inv
+            self.AR[c], self.BB[c], self.RR[c] = arrow_blocks(tb, A0)
+            self.EZ[c] = self.AR[c, 2] * self.RR[c, 2]  # A_br D^{-1}
             self.A0_invs[c] = np.linalg.inv(A0)
         self.arrow, self.direct = True, False
         self.T_M = self.T_C = np.zeros((1, 1))
@@ -213,25 +207,20 @@ class BatchedLineSolver(BatchedCMSSolver):
     def config_index(self, x_front):
         """Configuration indices (into :attr:`keys`) with the first axle at ``x_front`` [m] (an array)."""
         x = np.asarray(x_front, float)
-        j0 = np.searchsorted(self._off, x, "left")    # spans not yet left (active_key's rule)
-        j1 = np.maximum(j0, np.searchsorted(self._on, x, "right"))
+        j0, j1 = self.model.active_ranges(x)
         code = j0 * (len(self.model.spans) + 1) + j1
         i = np.searchsorted(self._codes, code)
         if np.any(i >= len(self._codes)) or np.any(self._codes[np.minimum(i, len(self._codes) - 1)] != code):
             raise RuntimeError(f"BatchedLineSolver: no configuration for x = {x!r}")  # (cannot happen)
         return i
 
-    def switch(self, idx=None):
-        """Change the configuration of envs ``idx`` (default all; or a boolean mask over the envs) that are at a
-        block start and need another: zero the slots that change owner, keep the rest of the state, solve
+    def switch(self, mask=None):
+        """Change the configuration of the envs of ``mask`` (a boolean array over the envs; default all) that are
+        at a block start and need another: zero the slots that change owner, keep the rest of the state, solve
         Eq. (30) for ``q''``.  Only envs whose train may have reached their configuration's end are looked at
         (a step index precomputed per env).  Returns the envs switched."""
-        if idx is None:
-            idx = np.ones(self.N, bool)
-        idx = np.asarray(idx)
         due = self._k_next <= self.step_index
-        idx = np.flatnonzero(due & idx) if idx.dtype == bool else np.atleast_1d(idx.astype(np.intp))[
-            due[np.atleast_1d(idx.astype(np.intp))]]
+        idx = np.flatnonzero(due if mask is None else due & np.asarray(mask, bool))
         if idx.size == 0:
             return []
         m = self.switch_every
@@ -241,9 +230,7 @@ class BatchedLineSolver(BatchedCMSSolver):
         change = (k % m == 0) & (need != self.cfg[idx])
         done = []
         for e, c in zip(idx[change], need[change]):
-            old, new = set(self.configs[self.cfg[e]].active), set(self.configs[c].active)
-            for j in old ^ new:
-                sl = self.model.slot(j)
+            for sl in self.model.changed_slots(self.keys[self.cfg[e]], self.keys[c]):
                 self.q[e, sl] = self.qd[e, sl] = self.qdd[e, sl] = 0.0
             self.cfg[e] = c
             self.switches[e] += 1
@@ -287,21 +274,23 @@ class BatchedLineSolver(BatchedCMSSolver):
             self._work = _nb_workspace_at(*self._work_bufs, self.Na, self.nB, self.n, self.n_i, self.Nv)
         return self._work
 
-    def reset(self, idx=None, speed=None, x0=None, **kw):
-        """As :meth:`BatchedCMSSolver.reset`; each env starts in the configuration of its start position."""
+    def reset(self, idx=None, speed=None, x0=None, irregularity=None, **kw):
+        """As :meth:`BatchedCMSSolver.reset`; each env starts in the configuration of its start position (the
+        envs of one configuration reset together, with their speeds and irregularity profiles)."""
         idx_ = np.arange(self.N) if idx is None else np.atleast_1d(np.asarray(idx, np.intp))
         if x0 is not None:
             self.x0[idx_] = np.broadcast_to(np.asarray(x0, float), idx_.shape)
-        if speed is not None:
-            self.speed[idx_] = np.broadcast_to(np.asarray(speed, float), idx_.shape)
+        speeds = None if speed is None else np.broadcast_to(np.asarray(speed, float), idx_.shape)
+        per_env = isinstance(irregularity, (list, np.ndarray))
         cfg = self.config_index(self.x0[idx_])
         self.switches[idx_] = 0
         self._k_next[idx_] = 0
         for c in np.unique(cfg):
-            sel = idx_[cfg == c]
-            self.cfg[sel] = c
+            m = cfg == c
+            self.cfg[idx_[m]] = c
             self.tb = self.configs[c]
-            super().reset(sel, speed=None, x0=None, **kw)
+            irr = [p for p, keep in zip(irregularity, m) if keep] if per_env else irregularity
+            super().reset(idx_[m], speed=None if speeds is None else speeds[m], x0=None, irregularity=irr, **kw)
         return self
 
     # ---------------------------------------------------------------- stepping

@@ -91,9 +91,7 @@ class LineSolver(CMSSolver):
     def _switch(self, key) -> None:
         """Spans leave and enter between steps: zero the slots that change owner, keep everything else,
         and solve Eq. (30) for consistent accelerations."""
-        old, new = set(self.tb.active), set(range(*key))
-        for j in old ^ new:
-            sl = self.model.slot(j)
+        for sl in self.model.changed_slots(self.tb.key, key):
             for a in (self.q, self.qd, self.qdd):
                 a[sl] = 0.0
         self._use(key)

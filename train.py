@@ -319,9 +319,13 @@ def resume(ckpt: Path, Algo, venv, vecnorm, device, allow_pickle):
                      f"start again with --overwrite")
 
 
-def train(a) -> Path:
+def train(a, on_eval=None, final: bool = True) -> Path:
     """Train as the parsed options ``a`` say; returns the output folder.  A user's error raises
-    :class:`~ttb_env.io.InputError` (checked before any work where it can be)."""
+    :class:`~ttb_env.io.InputError` (checked before any work where it can be).
+
+    ``on_eval(steps, stats)`` is called after each validation (``stats``: the row of ``eval_log.csv``; it
+    may raise to stop the run, e.g. optuna's ``TrialPruned`` in ``tune.py``); ``final=False`` skips the
+    comparison on the held-out test seeds (tuning sees training and validation seeds only)."""
     plan = prepare(a)
     from ttb_env.io import FolderLock
 
@@ -336,15 +340,15 @@ def train(a) -> Path:
         else:
             _earlier_run(plan.out, a)
         check_heavy(a, plan)
-        return _run(a, plan)
+        return _run(a, plan, on_eval, final)
     finally:
         lock.release()
 
 
-def _run(a, plan) -> Path:
+def _run(a, plan, on_eval=None, final=True) -> Path:
     import torch
 
-    from agents.checkpoints import prepare_resume, save_checkpoint
+    from agents.checkpoints import prepare_resume, read_eval_log, save_checkpoint
     from agents.evaluation import VALIDATION_SEEDS, evaluate, summarize
     from agents.normalization import FILE as VECNORM_FILE
     from agents.normalization import save_stats
@@ -382,17 +386,21 @@ def _run(a, plan) -> Path:
             raise InputError(f"--hyperparams: {Algo.__name__} refuses them: {e}") from None
         done = 0
 
+    clock = {"t0": time.time(), "offset": _wall_offset(read_eval_log(out / "eval_log.csv"))}
+
     def eval_fn(m):  # validation episodes (seeds 900..909), not the held-out test seeds
         eps = evaluate(_policy(m, _frozen(vecnorm), a, env_kwargs), a.env, VALIDATION_SEEDS, env_kwargs)
         s = summarize(eps)
-        return {"mean_return": s["return"][0], "a_w": s["a_w"][0], "sperling_wz": s["sperling_wz"][0]}
+        # wall_s: seconds of training (this process's and the resumed runs' before it) at this evaluation
+        return {"mean_return": s["return"][0], "a_w": s["a_w"][0], "sperling_wz": s["sperling_wz"][0],
+                "wall_s": clock["offset"] + time.time() - clock["t0"]}
 
     callbacks = make_callbacks(ckpt, a.checkpoint_freq, vecnorm, eval_fn, a.eval_freq, out / "eval_log.csv",
-                               best_dir=out / "best", best=best, keep=a.keep_checkpoints)
+                               best_dir=out / "best", best=best, keep=a.keep_checkpoints, on_eval=on_eval)
     if a.eval_freq > 0 and not (out / "validation_baselines.json").exists():
         validation_baselines(a, env_kwargs, out)
     remaining = max(0, n_timesteps - done)
-    t0 = time.time()
+    t0 = clock["t0"] = time.time()
     if remaining > 0:
         model.learn(total_timesteps=remaining, callback=callbacks, progress_bar=not a.no_progress,
                     reset_num_timesteps=cp is None, tb_log_name="run")
@@ -404,8 +412,23 @@ def _run(a, plan) -> Path:
         save_stats(vecnorm, out / VECNORM_FILE)
     venv.close()
     print(f"trained {a.algo} on {a.env}: {model.num_timesteps} steps in {train_time:.0f} s", file=sys.stderr)
-    final_comparison(model, vecnorm, a, env_kwargs, out, train_time)
+    if final:
+        final_comparison(model, vecnorm, a, env_kwargs, out, train_time)
+    else:
+        plot_learning_curve(out)
     return out
+
+
+def _wall_offset(log) -> float:
+    """The training wall time already spent by the run a resumed run continues: the ``wall_s`` of the last
+    kept row of ``eval_log.csv`` (0 for a new run or a log without the column)."""
+    header, rows = log
+    if "wall_s" not in header or not rows:
+        return 0.0
+    try:
+        return float(rows[-1][header.index("wall_s")])
+    except (ValueError, IndexError):
+        return 0.0
 
 
 def _policy(model, vecnorm, a, env_kwargs):

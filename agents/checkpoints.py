@@ -270,7 +270,8 @@ def append_eval_row(path, steps: int, stats: dict) -> None:
     header, rows = read_eval_log(path)
     if not header:
         header = ["timesteps"] + list(stats)
-    rows.append([str(int(steps))] + [f"{v:.6g}" for v in stats.values()])
+    # by the header's names: a log begun by an older version keeps its columns (a column it lacks is dropped)
+    rows.append([str(int(steps))] + [f"{stats[k]:.6g}" if k in stats else "" for k in header[1:]])
     atomic_write_text(path, "\n".join(",".join(r) for r in [header] + rows) + "\n")
 
 

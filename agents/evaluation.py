@@ -229,25 +229,38 @@ def _pm(m, s, fmt):
     return f"{m:{fmt}} ± {s:{fmt}}" if math.isfinite(m) else "—"
 
 
-def comparison_table(results: dict[str, list[dict]], reference: str = "passive") -> str:
-    """Markdown table: mean ± std per policy, the improvement of ``a_w`` and ``Wz`` over ``reference`` [%]
-    (paired), and EN 12299 N_MV vertical, the largest stroke [m], bump-stop impacts and the wheel unloading
-    Delta Q / Q0 (— where the env does not report them)."""
-    ref = summarize(results[reference]) if reference in results else None
-    lines = ["| policy | a_w [m/s²] | Sperling Wz | peak acc [m/s²] | return | a_w vs passive | Wz vs passive | "
-             "N_MV z | max stroke [m] | bump-stop impacts | ΔQ/Q0 |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+def paired_improvement(eps, ref_eps, metric: str = "a_w") -> tuple[float, float, float]:
+    """Paired improvement ``100 (1 - m / m_ref)`` [%] of ``metric`` over the episodes of the same seeds (positive
+    = better): mean and 95 % percentile-bootstrap CI (:func:`ttb_env.benchmark.runner.bootstrap_ci`)."""
+    from ttb_env.benchmark.runner import bootstrap_ci
+
+    ref = {e["seed"]: e[metric] for e in ref_eps}
+    return bootstrap_ci([100 * (1 - e[metric] / ref[e["seed"]]) for e in eps if e["seed"] in ref])
+
+
+def _ci(t) -> str:
+    m, lo, hi = t
+    return f"{m:+.1f} % [{lo:+.1f}, {hi:+.1f}]" if math.isfinite(m) else "—"
+
+
+def comparison_table(results: dict[str, list[dict]], reference: str = "passive", second: str = "skyhook") -> str:
+    """Markdown table: mean ± std per policy, the improvement of ``a_w`` over ``reference`` and over ``second``
+    (when it is in ``results``) [%], paired on the same seeds, with 95 % bootstrap CIs, that of ``Wz`` over
+    ``reference``, and EN 12299 N_MV vertical, the largest stroke [m], bump-stop impacts and the wheel
+    unloading Delta Q / Q0 (— where the env does not report them)."""
+    has_ref, has_2nd = reference in results, second in results and second != reference
+    head = (f"| policy | a_w [m/s²] | Sperling Wz | peak acc [m/s²] | return | a_w vs {reference} [95 % CI] | "
+            + (f"a_w vs {second} [95 % CI] | " if has_2nd else "")
+            + f"Wz vs {reference} | N_MV z | max stroke [m] | bump-stop impacts | ΔQ/Q0 |")
+    lines = [head, "|" + "---|" * head.count(" | ")]
     for name, eps in results.items():
         s = summarize(eps)
-        imp = ""
-        if ref is not None:
-            # paired, on the same episodes
-            aw = np.array([e["a_w"] for e in eps]) / np.array([e["a_w"] for e in results[reference]])
-            wz = np.array([e["sperling_wz"] for e in eps]) / np.array([e["sperling_wz"] for e in results[reference]])
-            imp = f"| {100 * (1 - aw.mean()):+.1f} % | {100 * (1 - wz.mean()):+.1f} % |"
+        ref = f"{_ci(paired_improvement(eps, results[reference]))} |" if has_ref else " |"
+        ref += f" {_ci(paired_improvement(eps, results[second]))} |" if has_2nd else ""
+        wz = f" {paired_improvement(eps, results[reference], 'sperling_wz')[0]:+.1f} % |" if has_ref else " |"
         lines.append(f"| {name} | {s['a_w'][0]:.4f} ± {s['a_w'][1]:.4f} | {s['sperling_wz'][0]:.3f} ± "
                      f"{s['sperling_wz'][1]:.3f} | {s['body_acc_peak'][0]:.3f} ± {s['body_acc_peak'][1]:.3f} | "
-                     f"{s['return'][0]:.1f} ± {s['return'][1]:.1f} " + (imp or "| | |")
+                     f"{s['return'][0]:.1f} ± {s['return'][1]:.1f} | " + ref + wz
                      + f" {_pm(*s['nmv_z'], '.3f')} | {_pm(*s['max_stroke'], '.4f')} | "
                        f"{_pm(*s['bump_stop_impacts'], '.2f')} | {_pm(*s['wheel_unloading'], '.3f')} |")
     return "\n".join(lines)

@@ -213,7 +213,7 @@ class EverySteps:
 
 
 def make_callbacks(ckpt_dir, ckpt_freq, vecnorm, eval_fn=None, eval_freq=0, log_path=None, best_dir=None,
-                   best=None, keep=checkpoints.KEEP_CHECKPOINTS):
+                   best=None, keep=checkpoints.KEEP_CHECKPOINTS, on_eval=None):
     """Comfort-logging, validation and checkpoint callbacks, on absolute schedules (every ``eval_freq``
     and ``ckpt_freq`` environment steps counted from 0, whatever step the run starts at).
 
@@ -222,7 +222,8 @@ def make_callbacks(ckpt_dir, ckpt_freq, vecnorm, eval_fn=None, eval_freq=0, log_
     the highest validation ``mean_return`` so far is kept there (atomically; ``best.json`` names its
     step and scores); ``best``: the best record so far (a resumed run's, from
     :func:`agents.checkpoints.prepare_resume`).  ``eval_fn(model) -> {name: value}``; each evaluation is
-    a row of ``log_path`` (``eval_log.csv``); checkpoints (:func:`agents.checkpoints.save_checkpoint`)
+    a row of ``log_path`` (``eval_log.csv``), then ``on_eval(steps, stats)`` is called (it may raise to
+    stop the run: the row is written first); checkpoints (:func:`agents.checkpoints.save_checkpoint`)
     keep the newest ``keep``."""
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
@@ -269,6 +270,8 @@ def make_callbacks(ckpt_dir, ckpt_freq, vecnorm, eval_fn=None, eval_freq=0, log_
             checkpoints.save_best(best_dir, cb.model, vecnorm, best)
         if log_path is not None:
             checkpoints.append_eval_row(log_path, steps, stats)
+        if on_eval is not None:
+            on_eval(int(steps), stats)
 
     cbs = [ComfortLogger()]
     if eval_fn is not None and eval_freq > 0:

@@ -119,6 +119,7 @@ def test_best_model_on_validation_seeds_is_kept(tmp_path):
     best = json.loads((out / "best" / "best.json").read_text())
     assert len(log) >= 2 and best["mean_return"] == pytest.approx(log["mean_return"].max(), rel=1e-5)
     assert best["timesteps"] == int(log["timesteps"][np.argmax(log["mean_return"])])
+    assert np.all(np.diff(log["wall_s"]) > 0) and log["wall_s"][0] > 0   # training wall time at each validation
     res = json.loads((out / "evaluation.json").read_text())
     assert f"ppo (best on validation, {best['timesteps']} steps)" in res
     refs = json.loads((out / "validation_baselines.json").read_text())   # reference lines of the curve

@@ -1,0 +1,168 @@
+"""Learning curves over training seeds, with confidence intervals, and the time to reach skyhook (issue 18).
+
+    python -m agents.curves --group "PPO residual" runs/ppo-s0 runs/ppo-s1 runs/ppo-s2 \\
+                            --group "SAC residual" runs/sac-s0 runs/sac-s1 runs/sac-s2 --plot curves.png
+
+Reads each run folder of ``train.py``: ``eval_log.csv`` (the validation evaluations on seeds 900-909:
+``timesteps``, ``a_w`` [m/s²], ``wall_s`` [s] of training so far) and ``validation_baselines.json``
+(passive, softest and skyhook on the same seeds).  Per group of runs (one configuration, several training
+seeds): the mean validation ``a_w`` at each evaluation step with a 95 % Student-t confidence interval over
+the seeds, and per run the first evaluation at or below skyhook's validation ``a_w`` (its steps and wall
+time), if any.  Prints a markdown table; ``--plot`` draws the curves against steps and wall time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ttb_env.io import InputError
+
+
+@dataclass
+class Run:
+    """One training run's validation curve: ``timesteps`` [-], ``a_w`` [m/s²], ``wall_s`` [s] (NaN where the
+    log has no wall time), and the baselines' validation ``a_w`` [m/s²] (``refs``: name -> value)."""
+
+    folder: Path
+    timesteps: np.ndarray
+    a_w: np.ndarray
+    wall_s: np.ndarray
+    refs: dict
+
+
+def load_run(folder) -> Run:
+    """The :class:`Run` of a ``train.py`` output folder (``InputError`` naming it when its log is missing)."""
+    folder = Path(folder)
+    log = folder / "eval_log.csv"
+    if not log.exists():
+        raise InputError(f"run = {str(folder)!r} is invalid: it has no eval_log.csv (trained with --eval-freq 0?)")
+    data = np.atleast_1d(np.genfromtxt(log, delimiter=",", names=True))
+    names = data.dtype.names or ()
+    if "timesteps" not in names or "a_w" not in names:
+        raise InputError(f"run = {str(folder)!r} is invalid: its eval_log.csv has no timesteps/a_w columns")
+    wall = data["wall_s"] if "wall_s" in names else np.full(len(data), math.nan)
+    refs_file = folder / "validation_baselines.json"
+    refs = {k: v["a_w"] for k, v in json.loads(refs_file.read_text()).items()} if refs_file.exists() else {}
+    return Run(folder, data["timesteps"].astype(int), data["a_w"].astype(float), wall.astype(float), refs)
+
+
+def mean_ci(values, confidence: float = 0.95) -> tuple[float, float, float]:
+    """Mean of ``values`` and its Student-t confidence interval ``(mean, low, high)`` (over training seeds:
+    few, so t rather than a bootstrap); one value gives ``(v, v, v)``."""
+    from scipy import stats
+
+    v = np.asarray(values, float)
+    m = float(v.mean())
+    if v.size < 2:
+        return m, m, m
+    h = float(stats.t.ppf(0.5 + confidence / 2, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size))
+    return m, m - h, m + h
+
+
+def curve(runs: list[Run], confidence: float = 0.95) -> dict:
+    """The group's curve at the evaluation steps every run has: ``timesteps``, ``mean``, ``low``, ``high``
+    (validation a_w [m/s²]) and ``wall_s`` (mean over the runs [s])."""
+    steps = sorted(set.intersection(*(set(r.timesteps.tolist()) for r in runs)))
+    if not steps:
+        raise InputError("runs have no evaluation step in common: give runs of one configuration")
+    rows = []
+    for s in steps:
+        vals = [r.a_w[r.timesteps == s][0] for r in runs]
+        walls = [r.wall_s[r.timesteps == s][0] for r in runs]
+        rows.append((s, *mean_ci(vals, confidence), float(np.mean(walls))))
+    t, m, lo, hi, w = map(np.array, zip(*rows))
+    return {"timesteps": t.astype(int), "mean": m, "low": lo, "high": hi, "wall_s": w}
+
+
+def time_to_level(run: Run, level: float) -> tuple[int, float] | None:
+    """``(timesteps, wall_s)`` of the run's first evaluation with ``a_w <= level`` [m/s²]; None if never."""
+    hit = np.flatnonzero(run.a_w <= level)
+    if hit.size == 0:
+        return None
+    i = int(hit[0])
+    return int(run.timesteps[i]), float(run.wall_s[i])
+
+
+def summary_table(groups: dict[str, list[Run]], reference: str = "skyhook") -> str:
+    """Markdown: per group the seeds, the final and the best-so-far validation a_w (mean [95 % CI] over the
+    seeds), the final one against ``reference``'s on the same seeds [%], and per seed when it first reached
+    ``reference``'s level (steps, wall time)."""
+    lines = [f"| agent | seeds | final validation a_w [m/s²] | best validation a_w [m/s²] | final vs {reference} | "
+             f"reached {reference} (steps, wall) |", "|---|---|---|---|---|---|"]
+    for name, runs in groups.items():
+        final = mean_ci([r.a_w[-1] for r in runs])
+        best = mean_ci([r.a_w.min() for r in runs])
+        vs = [100 * (1 - r.a_w[-1] / r.refs[reference]) for r in runs if reference in r.refs]
+        vs_txt = "—" if not vs else "{:+.1f} % [{:+.1f}, {:+.1f}]".format(*mean_ci(vs))
+        hits = []
+        for r in runs:
+            t = time_to_level(r, r.refs[reference]) if reference in r.refs else None
+            hits.append("never" if t is None else (f"{t[0]} ({t[1]:.0f} s)" if math.isfinite(t[1]) else f"{t[0]}"))
+        lines.append(f"| {name} | {len(runs)} | {final[0]:.4f} [{final[1]:.4f}, {final[2]:.4f}] | "
+                     f"{best[0]:.4f} [{best[1]:.4f}, {best[2]:.4f}] | {vs_txt} | {'; '.join(hits)} |")
+    return "\n".join(lines)
+
+
+def plot(groups: dict[str, list[Run]], path) -> None:
+    """Validation a_w against environment steps and against wall time, mean and 95 % CI band per group, with
+    the baselines' levels (atomic write)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ttb_env.io import atomic_save
+
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6), constrained_layout=True)
+    refs = {}
+    for name, runs in groups.items():
+        c = curve(runs)
+        for a, x in ((ax[0], c["timesteps"]), (ax[1], c["wall_s"])):
+            line, = a.plot(x, c["mean"], "o-", ms=3, label=f"{name} (n = {len(runs)})")
+            a.fill_between(x, c["low"], c["high"], color=line.get_color(), alpha=0.2)
+        refs.update(runs[0].refs)
+    styles = {"passive": ("0.4", "--"), "softest": ("tab:green", ":"), "skyhook": ("tab:purple", "-.")}
+    for name, v in refs.items():
+        col, ls = styles.get(name, ("k", "--"))
+        for a in ax:
+            a.axhline(v, color=col, ls=ls, lw=1, label=name if a is ax[0] else None)
+    ax[0].set_xlabel("environment steps")
+    ax[1].set_xlabel("wall time of training [s]")
+    for a in ax:
+        a.set_ylabel("validation a_w [m/s²] (seeds 900-909)")
+        a.grid(alpha=0.3)
+    ax[0].legend(fontsize=7)
+    atomic_save(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format=Path(path).suffix.lstrip(".") or "png"))
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--group", nargs="+", action="append", metavar=("NAME", "RUN"), required=True,
+                   help="a name and the run folders of one configuration (one per training seed)")
+    p.add_argument("--plot", help="figure file (png, svg, pdf)")
+    a = p.parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        groups = {}
+        for g in a.group:
+            if len(g) < 2:
+                raise InputError(f"--group {g[0]!r} is invalid: give a name and at least one run folder")
+            groups[g[0]] = [load_run(f) for f in g[1:]]
+        print(summary_table(groups))
+        if a.plot:
+            plot(groups, a.plot)
+    except InputError as e:
+        print(f"python -m agents.curves: error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -100,6 +100,10 @@ def build_parser():
                         "counted from 0 (0 = off)")
     p.add_argument("--eval-episodes", type=int, default=20,
                    help="held-out test episodes of the final comparison, >= 1 (seeds 1000, 1001, ...)")
+    p.add_argument("--oracle-grid", default="soft",
+                   help="the best-constant oracle of the final table: 'soft' (u_k = -1, the softest stiffness, x 7 "
+                        "damping commands: where the full grid's best lay on every line scenario of standard-v1), "
+                        "NKxNC (e.g. 5x7, the benchmark's: 5x the cost) or 'none'")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--residual", metavar="BASE",
                    help="train a residual policy: the env gets BASE's action + SCALE x the agent's (agents.residual; "
@@ -125,6 +129,7 @@ def prepare(a) -> SimpleNamespace:
         raise InputError("--resume and --overwrite exclude each other: continue the run, or start again")
     env_kwargs = parse_env_kwargs(a.env_kwargs)
     residual = _residual_option(a)
+    oracle_grid(a.oracle_grid)
     hp, n_envs, n_timesteps, norm_kwargs, noise = split_hyperparams(
         {**load_hyperparams(a.algo, a.env), **parse_hyperparams(a.hyperparams)})
     if a.preset == "smoke":
@@ -144,6 +149,21 @@ def prepare(a) -> SimpleNamespace:
         raise InputError(f"--out = {str(out)!r} is invalid: it is a file, give a folder")
     return SimpleNamespace(env_kwargs=env_kwargs, hp=hp, n_envs=n_envs, n_timesteps=n_timesteps,
                            norm_kwargs=norm_kwargs, noise=noise, out=out, residual=residual)
+
+
+def oracle_grid(text: str):
+    """``--oracle-grid`` -> an :class:`~ttb_env.benchmark.oracle.OracleGrid` (None for ``none``)."""
+    from ttb_env.benchmark.oracle import OracleGrid
+
+    t = str(text).lower()
+    if t == "none":
+        return None
+    if t == "soft":
+        return OracleGrid(u_k=(-1.0,), u_c=OracleGrid.regular(1, 7).u_c)
+    try:
+        return OracleGrid.parse(t)
+    except ValueError:
+        raise InputError(f"--oracle-grid = {text!r} is invalid: give soft, none or NKxNC (e.g. 5x7)") from None
 
 
 def _residual_option(a):
@@ -491,8 +511,16 @@ def final_comparison(model, vecnorm, a, env_kwargs, out: Path, train_time: float
         "softest (constant)": evaluate(baselines.ConstantDamping.from_env(env, u_c=-1.0, u_k=-1.0), a.env, seeds,
                                        env_kwargs),
         "skyhook": evaluate(baselines.Skyhook.from_env(env), a.env, seeds, env_kwargs),
+        "hybrid": evaluate(baselines.from_name("hybrid", env), a.env, seeds, env_kwargs),
     }
-    if a.residual is not None and a.residual not in ("passive", "softest", "skyhook"):
+    grid = oracle_grid(a.oracle_grid)
+    if grid is not None:  # chosen per episode after it: no causal constant setting beats it
+        from agents.evaluation import best_constant
+
+        label = "best constant (oracle, u_k = -1 x 7 u_c)" if a.oracle_grid == "soft" else \
+            f"best constant (oracle, {grid.label} grid)"
+        results[label] = best_constant(a.env, seeds, grid, env_kwargs)
+    if a.residual is not None and a.residual not in ("passive", "softest", "skyhook", "hybrid"):
         from agents.evaluation import load_policy
 
         results[a.residual] = evaluate(load_policy(a.residual, env), a.env, seeds, env_kwargs)

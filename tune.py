@@ -42,6 +42,8 @@ from ttb_env.envs.config import DEFAULT_ENV_ID
 from ttb_env.io import InputError
 
 PROG = "tune.py"
+#: train.py's file of the baselines on the validation seeds (computed by the first trial, copied to the others)
+REFS = "validation_baselines.json"
 
 #: the search space of each algorithm: name -> ("log", lo, hi) | ("float", lo, hi) | ("cat", choices).
 #: ``net`` (hidden width, 2 layers) and ``log_std_init`` go into ``policy_kwargs``; ``residual_scale`` is
@@ -185,6 +187,7 @@ def objective(trial, cfg: dict) -> float:
 
     import train
     from agents.sb3 import load_hyperparams
+    from ttb_env.io import atomic_write_text
 
     n_envs = cfg["n_envs"] or int(load_hyperparams(cfg["algo"], cfg["env"]).get("n_envs", 1))
     hp, scale = sample(trial, cfg["algo"], cfg["residual"] is not None, n_envs)
@@ -198,13 +201,19 @@ def objective(trial, cfg: dict) -> float:
         if trial.should_prune():
             raise optuna.TrialPruned(f"validation a_w {stats['a_w']:.4g} m/s² at {steps} steps")
 
+    shared = Path(cfg["out"]) / REFS  # the baselines on the validation seeds: the same for every trial
+    if shared.exists():
+        folder.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(folder / REFS, shared.read_text())
     t0 = time.time()
     try:
         train.train(a, on_eval=on_eval, final=False)
+        if not shared.exists() and (folder / REFS).exists():
+            atomic_write_text(shared, (folder / REFS).read_text())
     finally:
         shutil.rmtree(folder / "checkpoint", ignore_errors=True)  # each trial's run stays, without the bulk
         shutil.rmtree(folder / "tb", ignore_errors=True)
-        refs = folder / "validation_baselines.json"
+        refs = folder / REFS
         sky = json.loads(refs.read_text()).get("skyhook", {}).get("a_w") if refs.exists() else None
         trial.set_user_attr("wall_s", time.time() - t0)
         trial.set_user_attr("hyperparams", {k: str(v) for k, v in hp.items()})

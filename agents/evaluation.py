@@ -215,6 +215,28 @@ def evaluate(policy, env_id: str, seeds=HELD_OUT_SEEDS, env_kwargs=None, options
     return [run_episode(policy, env, s, options) for s in seeds]
 
 
+def best_constant(env_id: str, seeds, grid=None, env_kwargs=None, batch: int = 2 * BATCH) -> list[dict]:
+    """The best-constant oracle per seed (:mod:`ttb_env.benchmark.oracle`): every constant command ``(u_k, u_c)``
+    of ``grid`` (an :class:`~ttb_env.benchmark.oracle.OracleGrid`; default 5 x 7) held on the body-carrying
+    elements for the seed's whole episode, and the best one kept (:func:`~ttb_env.benchmark.oracle.pick_best`:
+    lowest ``a_w`` without a safety violation), chosen *after* the episode.  Records as :func:`evaluate`'s,
+    with the chosen ``u_k`` and ``u_c``; the (seed, point) episodes run ``batch`` at a time in vector envs."""
+    from ttb_env.benchmark.oracle import FixedActions, OracleGrid, constant_action, pick_best
+
+    pts = (grid or OracleGrid()).points
+    jobs = [(int(s), p) for s in seeds for p in pts]
+    rows = []
+    for i in range(0, len(jobs), batch):
+        chunk = jobs[i:i + batch]
+        venv = gym.make_vec(env_id, num_envs=len(chunk), vectorization_mode="vector_entry_point", **(env_kwargs or {}))
+        act = FixedActions(np.stack([constant_action(venv, k, c) for _, (k, c) in chunk]))
+        rows += [dict(_result(s, ep), u_k=k, u_c=c)
+                 for (s, (k, c)), ep in zip(chunk, rollout_batch(venv, act, [s for s, _ in chunk]))]
+        venv.close()
+    per_seed = [rows[j:j + len(pts)] for j in range(0, len(rows), len(pts))]
+    return [r[pick_best(r)] for r in per_seed]
+
+
 def summarize(episodes: list[dict]) -> dict:
     """Mean and standard deviation of each metric over episodes (NaN for a metric an episode lacks: the
     optional ones, :data:`OPTIONAL_INFO_KEYS`, of an env that does not report them)."""

@@ -243,3 +243,23 @@ def test_bootstrap_ci_brackets_the_mean():
     assert bootstrap_ci([2.0, 2.0]) == (2.0, 2.0, 2.0)
     assert all(math.isnan(x) for x in bootstrap_ci([1.0, None, 2.0]))
     assert all(math.isnan(x) for x in bootstrap_ci([]))
+
+
+def test_train_py_oracle_per_seed_is_the_best_single_env_episode_of_its_grid():
+    """agents.evaluation.best_constant (train.py's oracle row): (seed, point) episodes batched across seeds,
+    each equal to the single env's episode of that constant command; per seed the lowest a_w is kept."""
+    import gymnasium as gym
+
+    from agents.evaluation import best_constant, evaluate
+
+    env_id, kw = "ttb_env/TrainTrackBridge-v1", {"mr": 8, "irregularity_components": 200}
+    grid = OracleGrid(u_k=(-1.0, 0.0), u_c=(-1.0, 0.5))
+    seeds = [1000, 1001]
+    best = best_constant(env_id, seeds, grid, kw, batch=3)      # chunks that straddle the two seeds
+    env = gym.make(env_id, **kw)
+    for s, b in zip(seeds, best):
+        per = [evaluate(ConstantCommand(k, c)(env), env_id, [s], kw, batch=1)[0] for k, c in grid.points]
+        j = int(np.argmin([e["a_w"] for e in per]))
+        assert (b["seed"], b["u_k"], b["u_c"]) == (s, *grid.points[j])
+        assert math.isclose(b["a_w"], per[j]["a_w"], rel_tol=1e-9) and math.isclose(b["return"], per[j]["return"],
+                                                                                   rel_tol=1e-9)

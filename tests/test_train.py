@@ -42,7 +42,10 @@ def test_train_save_load_resume_evaluate(tmp_path, algo):
     if algo not in ("ppo", "ppo_lstm"):
         assert state["files"]["replay_buffer"]["path"] == "replay_buffer.npz"   # plain arrays, no pickle
     res = json.loads((out / "evaluation.json").read_text())
-    assert set(res) == {"passive", "softest (constant)", "skyhook", f"{algo} (trained)"}
+    oracle = "best constant (oracle, u_k = -1 x 7 u_c)"
+    assert set(res) == {"passive", "softest (constant)", "skyhook", "hybrid", oracle, f"{algo} (trained)"}
+    # softest (-1, -1) is on the oracle's grid: chosen after the episode, the oracle is never worse
+    assert all(o["a_w"] <= s["a_w"] * (1 + 1e-12) for o, s in zip(res[oracle], res["softest (constant)"]))
     # resume to a larger budget: continues from the checkpoint, does not restart
     assert train.main(args[:5] + ["500"] + args[6:] + ["--resume"]) == 0
     assert _state(out)["num_timesteps"] >= 500

@@ -42,11 +42,13 @@ DEFAULT_N_K, DEFAULT_N_C = 5, 7
 __all__ = [
     "ORACLE_NAME",
     "ConstantCommand",
+    "FixedActions",
     "OracleGrid",
     "as_grid",
     "best_constant_episode",
     "constant_action",
     "grid_episodes",
+    "pick_best",
 ]
 
 
@@ -195,7 +197,7 @@ def grid_episodes(sc: BenchScenario, grid: OracleGrid | None = None) -> list:
     n = len(pts)
     venv = gym.make_vec(sc.env_id, num_envs=n, vectorization_mode="vector_entry_point", **sc.make_kwargs())
     try:
-        rows = _Rows(np.stack([constant_action(venv, k, c) for k, c in pts]))
+        rows = FixedActions(np.stack([constant_action(venv, k, c) for k, c in pts]))
         eps = rollout_batch(venv, rows, [int(sc.seed)] * n, sc.options)
     finally:
         venv.close()
@@ -207,14 +209,26 @@ def grid_episodes(sc: BenchScenario, grid: OracleGrid | None = None) -> list:
     return out
 
 
-class _Rows:
-    """A batch policy holding sub-env ``i`` at its constant action ``act[i]``."""
+class FixedActions:
+    """A batch policy holding sub-env ``i`` at its constant action ``act[i]`` (shape ``(N, n_act)``)."""
 
     def __init__(self, act):
         self.act = act
 
     def predict(self, obs, state=None, episode_start=None, deterministic=True):
         return self.act, None
+
+
+def pick_best(rows) -> int:
+    """The oracle's choice among the grid's episodes ``rows`` (dicts with ``a_w`` and ``safety_violation``):
+    the index of the lowest ``a_w`` among those without a safety violation (if all have one: of all); ties
+    go to the first."""
+    a_w = np.array([r["a_w"] for r in rows], float)
+    safe = np.array([not r["safety_violation"] for r in rows])
+    cand = np.where(safe & np.isfinite(a_w), a_w, np.inf)
+    if not np.isfinite(cand).any():
+        cand = np.where(np.isfinite(a_w), a_w, np.inf)
+    return int(np.argmin(cand))
 
 
 def best_constant_episode(sc: BenchScenario, grid: OracleGrid | None = None) -> dict:
@@ -226,10 +240,7 @@ def best_constant_episode(sc: BenchScenario, grid: OracleGrid | None = None) -> 
     rows = grid_episodes(sc, grid)
     a_w = np.array([r["a_w"] for r in rows], float)
     safe = np.array([not r["safety_violation"] for r in rows])
-    cand = np.where(safe & np.isfinite(a_w), a_w, np.inf)
-    if not np.isfinite(cand).any():
-        cand = np.where(np.isfinite(a_w), a_w, np.inf)
-    best = int(np.argmin(cand))
+    best = pick_best(rows)
     row = {"policy": ORACLE_NAME, "scenario": sc.name}
     row.update({k: v for k, v in rows[best].items() if k not in ("steps",)})
     row["oracle_n_safe"] = int(safe.sum())

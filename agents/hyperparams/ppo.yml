@@ -30,13 +30,18 @@ ttb_env/PaperCar-v0:
 ttb_env/Line-v1: &ppo-line
   <<: *ppo-default
   n_envs: 16
-  n_timesteps: !!float 2e5
-  n_steps: 256              # rollouts of 4096 env steps
-  batch_size: 512
-  # tuned for a residual on skyhook (`train.py --residual skyhook`, the README's main job): small corrections,
-  # little exploration noise (from scratch PPO stays near passive in 400 k steps on the line: docs/leaderboard.md)
-  learning_rate: lin_3e-4
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), log_std_init=-2.0)"
+  n_timesteps: !!float 1e5
+  # tune.py --algo ppo --residual skyhook --trials 10 --timesteps 60000 (validation seeds only; docs/training.md):
+  # the best trial (5) of 10 for a residual on skyhook, the README's main job; rollouts of 64 x 16 env steps,
+  # one minibatch of 1024, 5 epochs, a slow linear learning rate
+  n_steps: 64
+  batch_size: 1024
+  n_epochs: 5
+  gamma: 0.98
+  gae_lambda: 0.95
+  clip_range: 0.3
+  learning_rate: lin_8.36e-5
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-0.76)"
 ttb_env/Line-v0:
   <<: *ppo-line
 ttb_env/Viaduct-v1:

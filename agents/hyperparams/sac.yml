@@ -21,8 +21,18 @@ ttb_env/PaperCar-v0:
 ttb_env/Line-v1: &sac-line
   <<: *sac-default
   n_envs: 8
+  n_timesteps: !!float 5e4
+  # tune.py --algo sac --residual skyhook --timesteps 20000 (validation seeds only; docs/training.md): the best
+  # of the 3 trials that finished (trial 2; -0.2 % against skyhook on validation), with --residual-scale 0.2;
+  # TQC takes SAC's tuned values (not tuned on its own)
+  learning_starts: 1000
+  batch_size: 256
+  gamma: 0.98
+  tau: 0.005
   train_freq: 1             # per vector step: 8 env steps
-  gradient_steps: 4
+  gradient_steps: 1
+  learning_rate: !!float 5.52e-4
+  policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-1.49)"
 ttb_env/Line-v0:
   <<: *sac-line
 ttb_env/Viaduct-v1:

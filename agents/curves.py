@@ -5,7 +5,8 @@
 
 Reads each run folder of ``train.py``: ``eval_log.csv`` (the validation evaluations on seeds 900-909:
 ``timesteps``, ``a_w`` [m/s²], ``wall_s`` [s] of training so far) and ``validation_baselines.json``
-(passive, softest and skyhook on the same seeds).  Per group of runs (one configuration, several training
+(passive, softest and skyhook on the same seeds), and ``evaluation.json`` (the final table on the test
+seeds) where there is one.  Per group of runs (one configuration, several training
 seeds): the mean validation ``a_w`` at each evaluation step with a 95 % Student-t confidence interval over
 the seeds, and per run the first evaluation at or below skyhook's validation ``a_w`` (its steps and wall
 time), if any.  Prints a markdown table; ``--plot`` draws the curves against steps and wall time.
@@ -35,6 +36,7 @@ class Run:
     a_w: np.ndarray
     wall_s: np.ndarray
     refs: dict
+    test: dict | None = None   # train.py's evaluation.json: policy -> per-episode records on the test seeds
 
 
 def load_run(folder) -> Run:
@@ -50,7 +52,20 @@ def load_run(folder) -> Run:
     wall = data["wall_s"] if "wall_s" in names else np.full(len(data), math.nan)
     refs_file = folder / "validation_baselines.json"
     refs = {k: v["a_w"] for k, v in json.loads(refs_file.read_text()).items()} if refs_file.exists() else {}
-    return Run(folder, data["timesteps"].astype(int), data["a_w"].astype(float), wall.astype(float), refs)
+    test = json.loads((folder / "evaluation.json").read_text()) if (folder / "evaluation.json").exists() else None
+    return Run(folder, data["timesteps"].astype(int), data["a_w"].astype(float), wall.astype(float), refs, test)
+
+
+def test_vs(run: Run, reference: str = "skyhook") -> float | None:
+    """The final model's paired a_w improvement over ``reference`` on the run's held-out test episodes [%]
+    (train.py's ``evaluation.json``: the ``(trained)`` row), or None without one."""
+    if not run.test or reference not in run.test:
+        return None
+    name = next((k for k in run.test if k.endswith("(trained)")), None)
+    if name is None:
+        return None
+    ref = {e["seed"]: e["a_w"] for e in run.test[reference]}
+    return float(np.mean([100 * (1 - e["a_w"] / ref[e["seed"]]) for e in run.test[name] if e["seed"] in ref]))
 
 
 def mean_ci(values, confidence: float = 0.95) -> tuple[float, float, float]:
@@ -92,21 +107,24 @@ def time_to_level(run: Run, level: float) -> tuple[int, float] | None:
 
 def summary_table(groups: dict[str, list[Run]], reference: str = "skyhook") -> str:
     """Markdown: per group the seeds, the final and the best-so-far validation a_w (mean [95 % CI] over the
-    seeds), the final one against ``reference``'s on the same seeds [%], and per seed when it first reached
-    ``reference``'s level (steps, wall time)."""
+    seeds), the final one against ``reference``'s on the same seeds [%], the final model against
+    ``reference`` on the held-out test episodes (:func:`test_vs`, mean [95 % CI] over the seeds) and per seed
+    when it first reached ``reference``'s validation level (steps, wall time)."""
     lines = [f"| agent | seeds | final validation a_w [m/s²] | best validation a_w [m/s²] | final vs {reference} | "
-             f"reached {reference} (steps, wall) |", "|---|---|---|---|---|---|"]
+             f"test: final vs {reference} | reached {reference} (steps, wall) |", "|---|---|---|---|---|---|---|"]
     for name, runs in groups.items():
         final = mean_ci([r.a_w[-1] for r in runs])
         best = mean_ci([r.a_w.min() for r in runs])
         vs = [100 * (1 - r.a_w[-1] / r.refs[reference]) for r in runs if reference in r.refs]
         vs_txt = "—" if not vs else "{:+.1f} % [{:+.1f}, {:+.1f}]".format(*mean_ci(vs))
+        tv = [t for t in (test_vs(r, reference) for r in runs) if t is not None]
+        test_txt = "—" if not tv else "{:+.1f} % [{:+.1f}, {:+.1f}]".format(*mean_ci(tv))
         hits = []
         for r in runs:
             t = time_to_level(r, r.refs[reference]) if reference in r.refs else None
             hits.append("never" if t is None else (f"{t[0]} ({t[1]:.0f} s)" if math.isfinite(t[1]) else f"{t[0]}"))
         lines.append(f"| {name} | {len(runs)} | {final[0]:.4f} [{final[1]:.4f}, {final[2]:.4f}] | "
-                     f"{best[0]:.4f} [{best[1]:.4f}, {best[2]:.4f}] | {vs_txt} | {'; '.join(hits)} |")
+                     f"{best[0]:.4f} [{best[1]:.4f}, {best[2]:.4f}] | {vs_txt} | {test_txt} | {'; '.join(hits)} |")
     return "\n".join(lines)
 
 

@@ -56,12 +56,14 @@ def load_run(folder) -> Run:
     return Run(folder, data["timesteps"].astype(int), data["a_w"].astype(float), wall.astype(float), refs, test)
 
 
-def test_vs(run: Run, reference: str = "skyhook") -> float | None:
-    """The final model's paired a_w improvement over ``reference`` on the run's held-out test episodes [%]
-    (train.py's ``evaluation.json``: the ``(trained)`` row), or None without one."""
+def test_vs(run: Run, reference: str = "skyhook", model: str = "final") -> float | None:
+    """The paired a_w improvement of the run's final (``model="final"``: the ``(trained)`` row of train.py's
+    ``evaluation.json``) or best-on-validation model (``"best"``) over ``reference`` on its held-out test
+    episodes [%], or None without one."""
     if not run.test or reference not in run.test:
         return None
-    name = next((k for k in run.test if k.endswith("(trained)")), None)
+    tag = "(trained)" if model == "final" else "(best on validation"
+    name = next((k for k in run.test if tag in k), None)
     if name is None:
         return None
     ref = {e["seed"]: e["a_w"] for e in run.test[reference]}
@@ -111,14 +113,18 @@ def summary_table(groups: dict[str, list[Run]], reference: str = "skyhook") -> s
     ``reference`` on the held-out test episodes (:func:`test_vs`, mean [95 % CI] over the seeds) and per seed
     when it first reached ``reference``'s validation level (steps, wall time)."""
     lines = [f"| agent | seeds | final validation a_w [m/s²] | best validation a_w [m/s²] | final vs {reference} | "
-             f"test: final vs {reference} | reached {reference} (steps, wall) |", "|---|---|---|---|---|---|---|"]
+             f"test: final vs {reference} | test: best vs {reference} | reached {reference} (steps, wall) |",
+             "|---|---|---|---|---|---|---|---|"]
     for name, runs in groups.items():
         final = mean_ci([r.a_w[-1] for r in runs])
         best = mean_ci([r.a_w.min() for r in runs])
         vs = [100 * (1 - r.a_w[-1] / r.refs[reference]) for r in runs if reference in r.refs]
         vs_txt = "—" if not vs else "{:+.1f} % [{:+.1f}, {:+.1f}]".format(*mean_ci(vs))
-        tv = [t for t in (test_vs(r, reference) for r in runs) if t is not None]
-        test_txt = "—" if not tv else "{:+.1f} % [{:+.1f}, {:+.1f}]".format(*mean_ci(tv))
+        test_txt = []
+        for model in ("final", "best"):
+            tv = [t for t in (test_vs(r, reference, model) for r in runs) if t is not None]
+            test_txt.append("—" if not tv else "{:+.1f} % [{:+.1f}, {:+.1f}]".format(*mean_ci(tv)))
+        test_txt = " | ".join(test_txt)
         hits = []
         for r in runs:
             t = time_to_level(r, r.refs[reference]) if reference in r.refs else None
@@ -139,18 +145,25 @@ def plot(groups: dict[str, list[Run]], path) -> None:
     from ttb_env.io import atomic_save
 
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.6), constrained_layout=True)
-    refs = {}
+    refs, lo, hi = {}, math.inf, -math.inf
     for name, runs in groups.items():
         c = curve(runs)
         for a, x in ((ax[0], c["timesteps"]), (ax[1], c["wall_s"])):
             line, = a.plot(x, c["mean"], "o-", ms=3, label=f"{name} (n = {len(runs)})")
             a.fill_between(x, c["low"], c["high"], color=line.get_color(), alpha=0.2)
         refs.update(runs[0].refs)
+        lo, hi = min(lo, c["low"].min()), max(hi, c["high"].max())
     styles = {"passive": ("0.4", "--"), "softest": ("tab:green", ":"), "skyhook": ("tab:purple", "-.")}
     for name, v in refs.items():
         col, ls = styles.get(name, ("k", "--"))
         for a in ax:
-            a.axhline(v, color=col, ls=ls, lw=1, label=name if a is ax[0] else None)
+            a.axhline(v, color=col, ls=ls, lw=1, label=f"{name} ({v:.4f})" if a is ax[0] else None)
+    # the range of the curves and of the best baseline (the others, far above, are in the legend)
+    best = min(refs.values(), default=lo)
+    lo, hi = min(lo, best), max(hi, best)
+    pad = 0.15 * (hi - lo) + 1e-6
+    for a in ax:
+        a.set_ylim(lo - pad, hi + pad)
     ax[0].set_xlabel("environment steps")
     ax[1].set_xlabel("wall time of training [s]")
     for a in ax:

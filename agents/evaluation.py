@@ -274,7 +274,7 @@ def comparison_table(results: dict[str, list[dict]], reference: str = "passive",
     head = (f"| policy | a_w [m/s²] | Sperling Wz | peak acc [m/s²] | return | a_w vs {reference} [95 % CI] | "
             + (f"a_w vs {second} [95 % CI] | " if has_2nd else "")
             + f"Wz vs {reference} | N_MV z | max stroke [m] | bump-stop impacts | ΔQ/Q0 |")
-    lines = [head, "|" + "---|" * head.count(" | ")]
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for name, eps in results.items():
         s = summarize(eps)
         ref = f"{_ci(paired_improvement(eps, results[reference]))} |" if has_ref else " |"

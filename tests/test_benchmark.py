@@ -232,6 +232,9 @@ def test_aggregate_pairs_against_passive_and_the_oracle_and_missing_metrics_are_
     table = comparison_table(res)
     assert "N_MV z" in table and "bump-stop impacts" in table and "ΔQ/Q0" in table and "max stroke" in table
     assert "1.200 ± 0.000" in table and "—" in table
+    rows = table.splitlines()
+    assert len({r.count("|") for r in rows}) == 1                 # header, separator and rows: same cells
+    assert "a_w vs skyhook [95 % CI]" in rows[0] and "| +0.0 % [+0.0, +0.0] |" in rows[-1]
 
 
 def test_bootstrap_ci_brackets_the_mean():

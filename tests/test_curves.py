@@ -43,11 +43,12 @@ def test_curve_time_to_skyhook_and_table(tmp_path):
     assert "20 (9 s); 40 (16 s)" in table and "| x | 2 |" in table
     # final a_w vs skyhook: a 0.031 -> -3.3 %, b 0.030 -> 0 %
     assert "-1.7 %" in table
-    assert "| — |" in table                                   # no evaluation.json: no test column
+    assert "| — | — |" in table                               # no evaluation.json: no test columns
     test = {"skyhook": [{"seed": 1000, "a_w": 0.02}, {"seed": 1001, "a_w": 0.04}],
             "ppo (trained)": [{"seed": 1001, "a_w": 0.03}, {"seed": 1000, "a_w": 0.021}]}
     (tmp_path / "a" / "evaluation.json").write_text(json.dumps(test))
     assert curves.test_vs(curves.load_run(tmp_path / "a")) == pytest.approx((25.0 - 5.0) / 2)   # paired by seed
+    assert curves.test_vs(curves.load_run(tmp_path / "a"), model="best") is None          # no best-model row
     curves.plot({"x": [a, b]}, tmp_path / "c.png")
     assert (tmp_path / "c.png").stat().st_size > 0
 

@@ -36,7 +36,7 @@ LAYERS = (
     (2, ("ttb_env.solver",)),
     (3, ("ttb_env.envs", "ttb_env.rollout")),
     (4, ("ttb_env.benchmark", "ttb_env.studies", "ttb_env.cli")),
-    (5, ("agents", "train", "evaluate", "benchmarks")),
+    (5, ("agents", "train", "evaluate", "tune", "benchmarks")),
 )
 
 

@@ -498,42 +498,54 @@ def _frozen(vecnorm):
 
 
 def final_comparison(model, vecnorm, a, env_kwargs, out: Path, train_time: float) -> None:
-    import gymnasium as gym
+    """The final table on the held-out test seeds: the baselines, the best-constant oracle (``--oracle-grid``;
+    softest, a point of its grid, is taken from it), the final model (``out/model.zip``, saved) and the best on
+    validation; the tasks run in two worker processes (one with fewer than 8 episodes)."""
+    import os
 
-    from agents import baselines
-    from agents.evaluation import comparison_table, evaluate, save_results
+    from agents.evaluation import comparison_table, evaluate_task, save_results
     from ttb_env.seeds import test_seeds
 
-    seeds = test_seeds(a.eval_episodes)
-    env = gym.make(a.env, **env_kwargs)
-    results = {
-        "passive": evaluate(baselines.Passive.from_env(env), a.env, seeds, env_kwargs),
-        "softest (constant)": evaluate(baselines.ConstantDamping.from_env(env, u_c=-1.0, u_k=-1.0), a.env, seeds,
-                                       env_kwargs),
-        "skyhook": evaluate(baselines.Skyhook.from_env(env), a.env, seeds, env_kwargs),
-        "hybrid": evaluate(baselines.from_name("hybrid", env), a.env, seeds, env_kwargs),
-    }
+    seeds = list(test_seeds(a.eval_episodes))
     grid = oracle_grid(a.oracle_grid)
-    if grid is not None:  # chosen per episode after it: no causal constant setting beats it
-        from agents.evaluation import best_constant
-
-        label = "best constant (oracle, u_k = -1 x 7 u_c)" if a.oracle_grid == "soft" else \
-            f"best constant (oracle, {grid.label} grid)"
-        results[label] = best_constant(a.env, seeds, grid, env_kwargs)
-    if a.residual is not None and a.residual not in ("passive", "softest", "skyhook", "hybrid"):
-        from agents.evaluation import load_policy
-
-        results[a.residual] = evaluate(load_policy(a.residual, env), a.env, seeds, env_kwargs)
     label = a.algo if a.residual is None else f"{a.algo} + {a.residual} residual"
-    results[f"{label} (trained)"] = evaluate(_policy(model, _frozen(vecnorm), a, env_kwargs), a.env, seeds,
-                                             env_kwargs)
+    tasks = {}  # name -> task, longest first (the oracle's grid split over the workers)
+    if grid is not None:
+        half = (len(seeds) + 1) // 2
+        tasks.update({("oracle", 0): ("oracle", grid, seeds[:half]), ("oracle", 1): ("oracle", grid, seeds[half:])})
+    softest_on_grid = grid is not None and (-1.0, -1.0) in grid.points
+    names = ["passive"] + ([] if softest_on_grid else ["softest"]) + ["skyhook", "hybrid"]
+    if a.residual is not None and a.residual not in names + ["softest"]:
+        names.append(a.residual)
+    tasks.update({n: ("policy", n, seeds) for n in names})
+    tasks[f"{label} (trained)"] = ("policy", str(out / "model.zip"), seeds)
     best = out / "best" / "best.json"
     if best.exists():  # the model with the best validation return during training
-        from agents.evaluation import load_policy
-
         step = json.loads(best.read_text())["timesteps"]
-        results[f"{label} (best on validation, {step} steps)"] = evaluate(
-            load_policy(str(out / "best" / "model.zip"), env, device=a.device), a.env, seeds, env_kwargs)
+        tasks[f"{label} (best on validation, {step} steps)"] = ("policy", str(out / "best" / "model.zip"), seeds)
+    if len(seeds) < 8 or (os.cpu_count() or 1) < 2:
+        done = [evaluate_task(t, a.env, env_kwargs, a.device) for t in tasks.values()]
+    else:
+        from joblib import Parallel, delayed
+
+        done = Parallel(n_jobs=2, backend="loky")(delayed(evaluate_task)(t, a.env, env_kwargs, a.device)
+                                                  for t in tasks.values())
+    got = dict(zip(tasks, done))
+    results = {"passive": got["passive"]}
+    oracle = None
+    if grid is not None:
+        parts = [got[("oracle", 0)], got[("oracle", 1)]]
+        oracle = parts[0][0] + parts[1][0]
+        if softest_on_grid:  # the grid's (-1, -1) episodes: softest itself
+            results["softest (constant)"] = [{k: v for k, v in r.items() if k not in ("u_k", "u_c")}
+                                             for part in parts for r in part[1][(-1.0, -1.0)]]
+    if "softest" in got:
+        results["softest (constant)"] = got["softest"]
+    results.update(skyhook=got["skyhook"], hybrid=got["hybrid"])
+    if oracle is not None:  # chosen per episode after it: no causal constant setting beats it
+        results["best constant (oracle, u_k = -1 x 7 u_c)" if a.oracle_grid == "soft"
+                else f"best constant (oracle, {grid.label} grid)"] = oracle
+    results.update({k: v for k, v in got.items() if isinstance(k, str) and k not in results})
     table = comparison_table(results, "passive")
     header = (f"{a.algo} on {a.env}, {model.num_timesteps} training steps ({train_time / 60:.1f} min), "
               f"{len(seeds)} held-out episodes (seeds {seeds[0]}..{seeds[-1]}); mean ± std, "

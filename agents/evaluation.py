@@ -215,12 +215,13 @@ def evaluate(policy, env_id: str, seeds=HELD_OUT_SEEDS, env_kwargs=None, options
     return [run_episode(policy, env, s, options) for s in seeds]
 
 
-def best_constant(env_id: str, seeds, grid=None, env_kwargs=None, batch: int = 2 * BATCH) -> list[dict]:
+def best_constant(env_id: str, seeds, grid=None, env_kwargs=None, batch: int = 2 * BATCH, return_grid: bool = False):
     """The best-constant oracle per seed (:mod:`ttb_env.benchmark.oracle`): every constant command ``(u_k, u_c)``
     of ``grid`` (an :class:`~ttb_env.benchmark.oracle.OracleGrid`; default 5 x 7) held on the body-carrying
     elements for the seed's whole episode, and the best one kept (:func:`~ttb_env.benchmark.oracle.pick_best`:
     lowest ``a_w`` without a safety violation), chosen *after* the episode.  Records as :func:`evaluate`'s,
-    with the chosen ``u_k`` and ``u_c``; the (seed, point) episodes run ``batch`` at a time in vector envs."""
+    with the chosen ``u_k`` and ``u_c``; the (seed, point) episodes run ``batch`` at a time in vector envs.
+    ``return_grid``: also every grid point's records, ``{(u_k, u_c): [record per seed]}``."""
     from ttb_env.benchmark.oracle import FixedActions, OracleGrid, constant_action, pick_best
 
     pts = (grid or OracleGrid()).points
@@ -234,7 +235,27 @@ def best_constant(env_id: str, seeds, grid=None, env_kwargs=None, batch: int = 2
                  for (s, (k, c)), ep in zip(chunk, rollout_batch(venv, act, [s for s, _ in chunk]))]
         venv.close()
     per_seed = [rows[j:j + len(pts)] for j in range(0, len(rows), len(pts))]
-    return [r[pick_best(r)] for r in per_seed]
+    best = [r[pick_best(r)] for r in per_seed]
+    if return_grid:  # every point's records, per point (grid order), each over the seeds
+        return best, {p: [r[i] for r in per_seed] for i, p in enumerate(pts)}
+    return best
+
+
+def evaluate_task(task, env_id: str, env_kwargs=None, device: str = "cpu") -> list[dict] | tuple:
+    """One task of a table (picklable, for worker processes): ``("policy", spec, seeds)``, a baseline name or a
+    model file (:func:`load_policy`) evaluated on ``seeds`` (:func:`evaluate`); ``("oracle", grid, seeds)``:
+    :func:`best_constant` with its grid's records."""
+    kind, spec, seeds = task
+    try:  # one torch thread per worker process
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover - baselines need no torch
+        pass
+    if kind == "oracle":
+        return best_constant(env_id, seeds, spec, env_kwargs, return_grid=True)
+    env = gym.make(env_id, **(env_kwargs or {}))
+    return evaluate(load_policy(spec, env, device=device), env_id, seeds, env_kwargs)
 
 
 def summarize(episodes: list[dict]) -> dict:

@@ -115,9 +115,9 @@ def test_best_model_on_validation_seeds_is_kept(tmp_path):
     assert not set(VALIDATION_SEEDS) & set(HELD_OUT_SEEDS)
     out = tmp_path / "best"
     args = ["--algo", "ppo", "--preset", "smoke", "--timesteps", "384", "--n-envs", "1", "--out", str(out), *SHORT,
-            "--eval-freq", "128", "--eval-episodes", "1", "--checkpoint-freq", "128", "--no-progress",
+            "--eval-freq", "128", "--eval-episodes", "8", "--checkpoint-freq", "128", "--no-progress",
             "--env-kwargs", *SMALL]
-    assert train.main(args) == 0
+    assert train.main(args) == 0      # 8 test episodes: the final table's tasks run in two worker processes
     log = np.genfromtxt(out / "eval_log.csv", delimiter=",", names=True)
     best = json.loads((out / "best" / "best.json").read_text())
     assert len(log) >= 2 and best["mean_return"] == pytest.approx(log["mean_return"].max(), rel=1e-5)
@@ -125,6 +125,19 @@ def test_best_model_on_validation_seeds_is_kept(tmp_path):
     assert np.all(np.diff(log["wall_s"]) > 0) and log["wall_s"][0] > 0   # training wall time at each validation
     res = json.loads((out / "evaluation.json").read_text())
     assert f"ppo (best on validation, {best['timesteps']} steps)" in res
+    assert [e["seed"] for e in res["skyhook"]] == list(range(1000, 1008))
+    oracle = res["best constant (oracle, u_k = -1 x 7 u_c)"]
+    assert [e["seed"] for e in oracle] == list(range(1000, 1008))      # the two halves of the grid, in order
+    assert all(o["a_w"] <= s["a_w"] * (1 + 1e-12) for o, s in zip(oracle, res["softest (constant)"]))
+    from agents.evaluation import evaluate, load_policy
+
+    import gymnasium as gym
+
+    kw = {k: int(v) for k, v in (kv.split("=") for kv in SMALL)}
+    env = gym.make("ttb_env/TrainTrackBridge-v1", **kw)
+    again = evaluate(load_policy("softest", env), "ttb_env/TrainTrackBridge-v1", [1000, 1007], kw)
+    for e, s in zip(again, [res["softest (constant)"][0], res["softest (constant)"][7]]):
+        assert e["a_w"] == pytest.approx(s["a_w"], rel=1e-9)          # softest from the grid is softest
     refs = json.loads((out / "validation_baselines.json").read_text())   # reference lines of the curve
     assert set(refs) == {"passive", "softest", "skyhook"} and refs["softest"]["a_w"] < refs["passive"]["a_w"]
     assert (out / "learning_curve.png").stat().st_size > 0

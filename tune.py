@@ -335,6 +335,10 @@ def _plain(v: str):
 def main(argv=None) -> int:
     a = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     try:
+        try:
+            import optuna  # noqa: F401
+        except ImportError:
+            raise InputError("tune.py needs optuna: pip install -e '.[tune]' -c constraints.txt") from None
         cfg = prepare(a)
         Path(cfg["out"]).mkdir(parents=True, exist_ok=True)
         run_workers(cfg, a.n_jobs, a.dask)

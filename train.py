@@ -540,11 +540,12 @@ def final_comparison(model, vecnorm, a, env_kwargs, out: Path, train_time: float
             results["softest (constant)"] = [{k: v for k, v in r.items() if k not in ("u_k", "u_c")}
                                              for part in parts for r in part[1][(-1.0, -1.0)]]
     if "softest" in got:
-        results["softest (constant)"] = got["softest"]
+        results["softest (constant)"] = got.pop("softest")
     results.update(skyhook=got["skyhook"], hybrid=got["hybrid"])
     if oracle is not None:  # chosen per episode after it: no causal constant setting beats it
         results["best constant (oracle, u_k = -1 x 7 u_c)" if a.oracle_grid == "soft"
                 else f"best constant (oracle, {grid.label} grid)"] = oracle
+    # the residual's base (when not a row already), the final and the best-on-validation model
     results.update({k: v for k, v in got.items() if isinstance(k, str) and k not in results})
     table = comparison_table(results, "passive")
     header = (f"{a.algo} on {a.env}, {model.num_timesteps} training steps ({train_time / 60:.1f} min), "

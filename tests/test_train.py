@@ -35,7 +35,7 @@ def test_train_save_load_resume_evaluate(tmp_path, algo):
     out = tmp_path / algo
     args = ["--algo", algo, "--preset", "smoke", "--timesteps", "300", "--n-envs", "1", "--out", str(out), *SHORT,
             "--eval-freq", "0", "--eval-episodes", "1", "--checkpoint-freq", "100", "--no-progress",
-            "--env-kwargs", *SMALL]
+            "--env-kwargs", *SMALL] + (["--oracle-grid", "none"] if algo == "td3" else [])
     assert train.main(args) == 0
     state = _state(out)
     assert state["num_timesteps"] >= 300
@@ -43,9 +43,12 @@ def test_train_save_load_resume_evaluate(tmp_path, algo):
         assert state["files"]["replay_buffer"]["path"] == "replay_buffer.npz"   # plain arrays, no pickle
     res = json.loads((out / "evaluation.json").read_text())
     oracle = "best constant (oracle, u_k = -1 x 7 u_c)"
-    assert set(res) == {"passive", "softest (constant)", "skyhook", "hybrid", oracle, f"{algo} (trained)"}
-    # softest (-1, -1) is on the oracle's grid: chosen after the episode, the oracle is never worse
-    assert all(o["a_w"] <= s["a_w"] * (1 + 1e-12) for o, s in zip(res[oracle], res["softest (constant)"]))
+    if algo == "td3":  # no oracle: softest is a row of its own, once
+        assert set(res) == {"passive", "softest (constant)", "skyhook", "hybrid", f"{algo} (trained)"}
+    else:
+        assert set(res) == {"passive", "softest (constant)", "skyhook", "hybrid", oracle, f"{algo} (trained)"}
+        # softest (-1, -1) is on the oracle's grid: chosen after the episode, the oracle is never worse
+        assert all(o["a_w"] <= s["a_w"] * (1 + 1e-12) for o, s in zip(res[oracle], res["softest (constant)"]))
     # resume to a larger budget: continues from the checkpoint, does not restart
     assert train.main(args[:5] + ["500"] + args[6:] + ["--resume"]) == 0
     assert _state(out)["num_timesteps"] >= 500

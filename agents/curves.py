@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from agents.evaluation import fmt_pct_ci
 from ttb_env.io import InputError
 
 
@@ -119,11 +120,11 @@ def summary_table(groups: dict[str, list[Run]], reference: str = "skyhook") -> s
         final = mean_ci([r.a_w[-1] for r in runs])
         best = mean_ci([r.a_w.min() for r in runs])
         vs = [100 * (1 - r.a_w[-1] / r.refs[reference]) for r in runs if reference in r.refs]
-        vs_txt = "—" if not vs else "{:+.1f} % [{:+.1f}, {:+.1f}]".format(*mean_ci(vs))
+        vs_txt = fmt_pct_ci(mean_ci(vs)) if vs else "—"
         test_txt = []
         for model in ("final", "best"):
             tv = [t for t in (test_vs(r, reference, model) for r in runs) if t is not None]
-            test_txt.append("—" if not tv else "{:+.1f} % [{:+.1f}, {:+.1f}]".format(*mean_ci(tv)))
+            test_txt.append(fmt_pct_ci(mean_ci(tv)) if tv else "—")
         test_txt = " | ".join(test_txt)
         hits = []
         for r in runs:

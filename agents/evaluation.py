@@ -222,18 +222,15 @@ def best_constant(env_id: str, seeds, grid=None, env_kwargs=None, batch: int = 2
     lowest ``a_w`` without a safety violation), chosen *after* the episode.  Records as :func:`evaluate`'s,
     with the chosen ``u_k`` and ``u_c``; the (seed, point) episodes run ``batch`` at a time in vector envs.
     ``return_grid``: also every grid point's records, ``{(u_k, u_c): [record per seed]}``."""
-    from ttb_env.benchmark.oracle import FixedActions, OracleGrid, constant_action, pick_best
+    from ttb_env.benchmark.oracle import OracleGrid, constant_episodes, pick_best
 
     pts = (grid or OracleGrid()).points
     jobs = [(int(s), p) for s in seeds for p in pts]
     rows = []
     for i in range(0, len(jobs), batch):
         chunk = jobs[i:i + batch]
-        venv = gym.make_vec(env_id, num_envs=len(chunk), vectorization_mode="vector_entry_point", **(env_kwargs or {}))
-        act = FixedActions(np.stack([constant_action(venv, k, c) for _, (k, c) in chunk]))
-        rows += [dict(_result(s, ep), u_k=k, u_c=c)
-                 for (s, (k, c)), ep in zip(chunk, rollout_batch(venv, act, [s for s, _ in chunk]))]
-        venv.close()
+        eps = constant_episodes(env_id, [p for _, p in chunk], [s for s, _ in chunk], env_kwargs=env_kwargs)
+        rows += [dict(_result(s, ep), u_k=k, u_c=c) for (s, (k, c)), ep in zip(chunk, eps)]
     per_seed = [rows[j:j + len(pts)] for j in range(0, len(rows), len(pts))]
     best = [r[pick_best(r)] for r in per_seed]
     if return_grid:  # every point's records, per point (grid order), each over the seeds
@@ -281,7 +278,7 @@ def paired_improvement(eps, ref_eps, metric: str = "a_w") -> tuple[float, float,
     return bootstrap_ci([100 * (1 - e[metric] / ref[e["seed"]]) for e in eps if e["seed"] in ref])
 
 
-def _ci(t) -> str:
+def fmt_pct_ci(t) -> str:
     m, lo, hi = t
     return f"{m:+.1f} % [{lo:+.1f}, {hi:+.1f}]" if math.isfinite(m) else "—"
 
@@ -298,8 +295,8 @@ def comparison_table(results: dict[str, list[dict]], reference: str = "passive",
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for name, eps in results.items():
         s = summarize(eps)
-        ref = f"{_ci(paired_improvement(eps, results[reference]))} |" if has_ref else " |"
-        ref += f" {_ci(paired_improvement(eps, results[second]))} |" if has_2nd else ""
+        ref = f"{fmt_pct_ci(paired_improvement(eps, results[reference]))} |" if has_ref else " |"
+        ref += f" {fmt_pct_ci(paired_improvement(eps, results[second]))} |" if has_2nd else ""
         wz = f" {paired_improvement(eps, results[reference], 'sperling_wz')[0]:+.1f} % |" if has_ref else " |"
         lines.append(f"| {name} | {s['a_w'][0]:.4f} ± {s['a_w'][1]:.4f} | {s['sperling_wz'][0]:.3f} ± "
                      f"{s['sperling_wz'][1]:.3f} | {s['body_acc_peak'][0]:.3f} ± {s['body_acc_peak'][1]:.3f} | "

@@ -42,11 +42,11 @@ DEFAULT_N_K, DEFAULT_N_C = 5, 7
 __all__ = [
     "ORACLE_NAME",
     "ConstantCommand",
-    "FixedActions",
     "OracleGrid",
     "as_grid",
     "best_constant_episode",
     "constant_action",
+    "constant_episodes",
     "grid_episodes",
     "pick_best",
 ]
@@ -177,30 +177,38 @@ class ConstantCommand:
         return f"ConstantCommand(u_k={self.u_k:g}, u_c={self.u_c:g})"
 
 
+def constant_episodes(env_id: str, commands, seeds, options=None, env_kwargs=None) -> list:
+    """One episode per ``(commands[i], seeds[i])``, all in one vector env (:func:`ttb_env.rollout.rollout_batch`):
+    sub-env ``i`` holds the constant command ``commands[i] = (u_k, u_c)`` (:func:`constant_action`) from its reset
+    with ``seeds[i]`` and ``options``, so each runs that seed's single-env episode; a sub-env whose episode ends
+    early (a safety violation) is held while the others run on.  Returns the
+    :class:`~ttb_env.rollout.Episode` of each."""
+    import gymnasium as gym
+
+    from .. import envs  # noqa: F401  (registers the ids in a worker process)
+    from ..rollout import rollout_batch
+
+    venv = gym.make_vec(env_id, num_envs=len(commands), vectorization_mode="vector_entry_point", **(env_kwargs or {}))
+    try:
+        rows = FixedActions(np.stack([constant_action(venv, k, c) for k, c in commands]))
+        return rollout_batch(venv, rows, [int(s) for s in seeds], options)
+    finally:
+        venv.close()
+
+
 def grid_episodes(sc: BenchScenario, grid: OracleGrid | None = None) -> list:
     """One episode of scenario ``sc`` per grid point (``u_k`` major), all in one vector env
-    (:func:`ttb_env.rollout.rollout_batch`); per point the metrics of
-    :func:`~ttb_env.benchmark.metrics.episode_metrics` plus ``u_k``, ``u_c`` and ``steps``.
+    (:func:`constant_episodes`); per point the metrics of :func:`~ttb_env.benchmark.metrics.episode_metrics`
+    plus ``u_k``, ``u_c`` and ``steps``.
 
     Every sub-env is reset with ``sc``'s reset seed and options, so each runs the single-env episode of the
     benchmark with that constant action; a sub-env's metrics are those of the step its episode ended (a
     safety violation ends it early; it is then held while the others run on).
     """
-    import gymnasium as gym
-
-    from .. import envs  # noqa: F401  (registers the ids in a worker process)
-    from ..rollout import rollout_batch
     from .metrics import episode_metrics
 
-    grid = OracleGrid() if grid is None else grid
-    pts = grid.points
-    n = len(pts)
-    venv = gym.make_vec(sc.env_id, num_envs=n, vectorization_mode="vector_entry_point", **sc.make_kwargs())
-    try:
-        rows = FixedActions(np.stack([constant_action(venv, k, c) for k, c in pts]))
-        eps = rollout_batch(venv, rows, [int(sc.seed)] * n, sc.options)
-    finally:
-        venv.close()
+    pts = (OracleGrid() if grid is None else grid).points
+    eps = constant_episodes(sc.env_id, pts, [sc.seed] * len(pts), sc.options, sc.make_kwargs())
     out = []
     for (k, c), ep in zip(pts, eps):
         row = episode_metrics(ep.info, ep.ret)

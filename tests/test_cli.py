@@ -11,7 +11,8 @@ from ttb_env.cli import SIMULATE_KEYS, main
 REQUIRED = ["speed", "dt", "dofs", "bridge_midspan_displacement_max", "bridge_midspan_moment_max",
             "rail_midspan_displacement_max", "rail_relative_midspan_displacement_max",
             "first_car_body_acceleration_max", "static_bridge_midspan_displacement_max",
-            "static_bridge_midspan_moment_max", "dmf_displacement", "dmf_moment", "wall_time_s"]
+            "static_bridge_midspan_moment_max", "dmf_displacement", "dmf_moment", "wall_time_s", "physics",
+            "physics_fallback"]
 
 
 def test_simulate_writes_json_with_required_keys(tmp_path):
@@ -35,6 +36,24 @@ def test_simulate_stdout_and_help_document_every_key():
                        text=True, check=True).stdout
     for k in REQUIRED:
         assert k in h and k in SIMULATE_KEYS
+
+
+def test_simulate_exact_selects_the_exact_physics_with_the_same_peaks(tmp_path):
+    """Default: the fast physics; ``--exact``: the step-by-step CMSSolver; the peaks agree to 1e-6."""
+    out = {}
+    for flag in ([], ["--exact"]):
+        path = tmp_path / f"out{len(flag)}.json"
+        assert main(["simulate", "--preset", "paper-car", "--speed", "80", "--mr", "4", "--window", "bridge",
+                     "--json", str(path)] + flag) == 0
+        out[bool(flag)] = json.loads(path.read_text())
+    fast, exact = out[False], out[True]
+    assert fast["physics"] == "fast" and exact["physics"] == "exact"
+    assert fast["physics_fallback"] is None and exact["physics_fallback"] is None
+    for k, v in exact.items():
+        if isinstance(v, float) and k != "wall_time_s":
+            assert fast[k] == pytest.approx(v, rel=1e-6), k
+    assert "--exact" in subprocess.run([sys.executable, "-m", "ttb_env.cli", "simulate", "--help"],
+                                       capture_output=True, text=True, check=True).stdout
 
 
 def test_invalid_parameter_is_reported_not_traced(capsys):

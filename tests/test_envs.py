@@ -85,7 +85,7 @@ def test_passive_env_equals_solver_simulate(env_id):
         acc.append(env.solver.vehicle_state()[2][:, env.task.body_z].copy())
     steps = env.solver.step_index
     res = simulate(env.scenario, env.profile, duration=steps * env.solver.dt, static=False,
-                   track_model=env.track_model, irregularity_ramp=env.config["irregularity_ramp"])
+                   track_model=env.track_model, irregularity_ramp=env.config["irregularity_ramp"], physics="exact")
     ref = res.vehicle("a")[env.n_sub::env.n_sub, :, env.task.body_z]
     got = np.array(acc)
     assert got.shape == ref.shape

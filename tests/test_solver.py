@@ -98,7 +98,7 @@ def test_base_excited_sprung_mass_matches_transmissibility():
 
 def test_step_interface_matches_simulate_and_is_deterministic(paper):
     sc = paper.replace(speed=60.0)
-    res = simulate(sc, static=False)
+    res = simulate(sc, static=False, physics="exact")
     s = CMSSolver(sc)
     s.advance(1.0)
     k = s.step_index
@@ -106,8 +106,9 @@ def test_step_interface_matches_simulate_and_is_deterministic(paper):
     s.reset()
     s.step(k)
     assert np.array_equal(s.q, res.q[k])
-    res2 = simulate(sc, static=False)
+    res2 = simulate(sc, static=False, physics="exact")
     assert np.array_equal(res.q, res2.q)
+    assert np.array_equal(simulate(sc, static=False).q, simulate(sc, static=False).q)  # the fast physics too
 
 
 def test_bridge_window_eq32_reproduces_bridge_response(paper):
@@ -162,3 +163,63 @@ def test_structured_kernel_equals_generic_newmark_on_assembled_system(veh, irr):
     scale = np.abs(b.q).max()
     assert np.abs(a.q - b.q).max() < 1e-10 * scale
     assert np.abs(a.qdd - b.qdd).max() < 1e-8 * np.abs(b.qdd).max()
+
+
+# --------------------------------------------------------------------------- the fast physics of simulate
+
+
+def _assert_fast_equals_exact(fast, exact, tol=1e-6):
+    """Every summary value and the q, q', q'', contact-force histories within ``tol`` relative."""
+    assert fast.physics == "fast" and fast.physics_fallback is None and exact.physics == "exact"
+    assert np.array_equal(fast.t, exact.t)
+    sf, se = fast.summary(), exact.summary()
+    assert sf.keys() == se.keys()
+    for k in se:
+        if k != "wall_time_s":
+            assert abs(sf[k] - se[k]) <= tol * abs(se[k]), (k, sf[k], se[k])
+    for name, a, b in (("q", fast.q, exact.q), ("qd", fast.qd, exact.qd), ("qdd", fast.qdd, exact.qdd),
+                       ("contact", fast.contact_forces(), exact.contact_forces())):
+        assert np.abs(a - b).max() <= tol * np.abs(b).max(), name
+
+
+@pytest.mark.parametrize("make", [paper_sprung, paper_car], ids=["paper-sprung", "paper-car"])
+def test_fast_physics_equals_exact_on_the_paper_presets(make):
+    """A whole passage (60 m/s: 3567 steps, every axle over every window edge) by both physics."""
+    sc = make().replace(speed=60.0)
+    _assert_fast_equals_exact(simulate(sc), simulate(sc, physics="exact"))
+
+
+def test_fast_physics_with_bridge_window_static_start_and_sampled_irregularity():
+    """The bridge window (Eq. 32: the rows jump at x = 0, lb, where at 60 m/s and dt = 1 ms axles land to
+    round-off: without the exact steps there the results differed by 1e-3), the static initial state and a
+    sampled irregularity (flat extension beyond its ends) faded in."""
+    rng = np.random.default_rng(1)
+    x = np.linspace(-5.0, 15.0, 201)
+    prof = (x, 2e-3 * rng.standard_normal(x.size))
+    sc = paper_car(window="bridge", initial="static").replace(speed=60.0)
+    kw = dict(irregularity=prof, irregularity_ramp=0.2)
+    _assert_fast_equals_exact(simulate(sc, **kw), simulate(sc, physics="exact", **kw))
+
+
+def test_fast_physics_with_precomputed_irregularity_profile():
+    from ttb_env.physics.irregularity import IrregularityProfile
+
+    p = IrregularityProfile.sample("german-low", np.random.default_rng(7), x_min=-200.0, x_max=100.0,
+                                   n_components=300)
+    sc = paper_car().replace(speed=40.0)
+    slow = simulate(sc, irregularity=p, duration=0.3, static=False)   # not precomputed: the exact sum
+    assert slow.physics == "exact" and "not precomputed" in slow.physics_fallback
+    p.precompute()
+    _assert_fast_equals_exact(simulate(sc, irregularity=p, duration=1.0),
+                              simulate(sc, irregularity=p, duration=1.0, physics="exact"))
+
+
+def test_fast_physics_falls_back_to_exact_with_its_reason(paper):
+    sc = paper.replace(speed=80.0)
+    prof = lambda x: 1e-3 * np.sin(x)  # noqa: E731  (a plain callable: the fast solver would spline it)
+    res = simulate(sc, irregularity=prof, duration=0.2, static=False)
+    assert res.physics == "exact" and "callable" in res.physics_fallback
+    ref = simulate(sc, irregularity=prof, duration=0.2, static=False, physics="exact")
+    assert ref.physics_fallback is None and np.array_equal(res.q, ref.q)
+    with pytest.raises(ValueError, match="physics = 'quick' is invalid.*fast.*exact"):
+        simulate(sc, physics="quick")

@@ -105,6 +105,26 @@ def test_case_variants_are_physical():
         Case(variant="none")
 
 
+def test_case_physics_fast_by_default_equals_exact():
+    """Study runs use the fast physics unless asked (``--exact``); their outputs agree to 1e-6."""
+    from ttb_env.studies import run_case
+    from ttb_env.studies.converge import converge_plan
+    from ttb_env.studies.figures import ReproduceConfig
+
+    assert Case().physics == "fast" and ReproduceConfig(physics="exact").case().physics == "exact"
+    for physics in ("fast", "exact"):
+        plan = converge_plan("paper-sprung", 20.0, True, physics)[0]
+        assert {c.physics for _, c in plan if c.solver == "cms"} == {physics}
+    assert Case(solver="fe", physics="fast") == Case(solver="fe", physics="exact")  # FE has one physics
+    with pytest.raises(ValueError, match="Case.physics = 'quick' is invalid"):
+        Case(physics="quick")
+    kw = dict(speed=80.0, mr=4, window="bridge", history=True)
+    fast, exact = run_case(Case(**kw)), run_case(Case(physics="exact", **kw))
+    for k, v in exact.items():
+        if k not in ("wall_s", "total_s"):
+            assert np.abs(fast[k] - v).max() <= 1e-6 * np.abs(v).max(), k  # (histories: of their peak)
+
+
 def test_reproduce_requires_a_figure(capsys):
     with pytest.raises(SystemExit) as e:
         cli.main(["reproduce", "--out", "unused"])
@@ -140,3 +160,13 @@ def test_cache_is_reused_and_read_without_pickle(tmp_path):
             assert np.array_equal(again[c][k], v, equal_nan=True), k
     with pytest.raises(ValueError, match="--cache"):
         run_cases(cases, jobs=1, progress=False, cache=tmp_path / "missing" / "cache.npz")
+    # an entry written before Case had physics was run by the exact path: it is read as such
+    from ttb_env.studies.cases import load_cache, save_cache
+
+    old = {Case(speed=80.0, mr=4, static=False, physics="exact"): first[cases[0]]}
+    save_cache(path, old)
+    data = dict(np.load(path))
+    data["index"] = np.array(str(data["index"][()]).replace(', "physics": "exact"', ""))
+    np.savez(path, **data)
+    assert "physics" not in str(np.load(path)["index"][()])
+    assert list(load_cache(path)) == list(old)

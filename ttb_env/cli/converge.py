@@ -22,6 +22,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     c.add_argument("--quick", action="store_true", help="coarse grids (seconds; for tests)")
     c.add_argument("--jobs", type=jobs, default=MAX_JOBS_DEFAULT, help="processes (default %(default)s)")
     c.add_argument("--cache", help="npz file of run results, read without pickle (reused and extended)")
+    c.add_argument("--exact", action="store_true",
+                   help="run the substructure (CMS) passages with the exact step-by-step CMSSolver instead of the "
+                        "fast compiled solver (equal to ~1e-8 relative)")
     c.add_argument("--no-progress", action="store_true")
     c.set_defaults(func=run)
     return c
@@ -30,7 +33,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(a) -> int:
     """Run the convergence study of the parsed arguments ``a``; print its Markdown table."""
     t0 = time.perf_counter()
-    path = converge(a.preset, a.speed, a.out, a.quick, a.jobs, not a.no_progress, a.cache)
+    path = converge(a.preset, a.speed, a.out, a.quick, a.jobs, not a.no_progress, a.cache,
+                    physics="exact" if a.exact else "fast")
     print(path.with_suffix(".md").read_text())
     print(f"wrote {path}, {path.with_suffix('.md').name} and the PNGs in {time.perf_counter() - t0:.1f} s",
           file=sys.stderr)

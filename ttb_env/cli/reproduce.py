@@ -25,6 +25,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     r.add_argument("--mb", type=int, help="bridge modes (default 8)")
     r.add_argument("--mr", type=int, help="rail modes (default 8, or 128 with --converged)")
     r.add_argument("--dt", type=float, help="time step [s] (default 1e-3)")
+    r.add_argument("--exact", action="store_true",
+                   help="run the substructure passages with the exact step-by-step CMSSolver instead of the fast "
+                        "compiled solver (equal to ~1e-8 relative)")
     r.add_argument("--jobs", type=jobs, default=MAX_JOBS_DEFAULT, help="processes (default %(default)s)")
     r.add_argument("--cache", help="npz file of run results, read without pickle: reused, and extended with new runs (e.g. to "
                                    "re-plot without re-running)")
@@ -40,7 +43,8 @@ def run(a) -> int:
     figs = sorted(FIGURES) if a.all else sorted(set(a.figure))
     mb, mr, dt = 8, (128 if a.converged else 8), 1e-3
     pick = lambda v, default: default if v is None else v  # noqa: E731
-    cfg = ReproduceConfig(mb=pick(a.mb, mb), mr=pick(a.mr, mr), dt=pick(a.dt, dt), quick=a.quick)
+    cfg = ReproduceConfig(mb=pick(a.mb, mb), mr=pick(a.mr, mr), dt=pick(a.dt, dt), quick=a.quick,
+                          physics="exact" if a.exact else "fast")
     info = reproduce(figs, a.out, cfg, a.jobs, not a.no_progress, a.cache)
     for n in figs:
         print(f"wrote {Path(a.out) / f'fig{n}.png'} and fig{n}.csv", file=sys.stderr)

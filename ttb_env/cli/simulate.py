@@ -29,6 +29,12 @@ output keys (SI units):
   dmf_displacement, dmf_moment            dynamic magnification factors, Eq. (33) [-]
   min_contact_force                       smallest wheel-rail contact force [N]
   wall_time_s                             time spent integrating [s]
+  physics                                 which physics integrated the passage: "fast" (the compiled
+                                          batched solver, tabulated shapes: equal to exact to ~1e-8,
+                                          tested <= 1e-6) or "exact" (step-by-step CMSSolver, analytic
+                                          shapes; --exact, --solver fem, or the fallback)
+  physics_fallback                        why the exact physics ran although fast was asked for
+                                          (null otherwise)
 """
 
 
@@ -49,6 +55,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     s.add_argument("--solver", choices=["cms", "fem"], default="cms",
                    help="cms: substructure method (default); fem: independent finite-element cross-check")
     s.add_argument("--h", type=float, default=0.25, help="FE element size [m] (--solver fem; default 0.25)")
+    s.add_argument("--exact", action="store_true",
+                   help="integrate with the exact step-by-step CMSSolver (analytic shapes, numpy) instead of the "
+                        "fast compiled solver (tabulated shapes, equal to ~1e-8 relative; several times faster)")
     s.add_argument("--json", default="-", help="output file, '-' = stdout (default)")
     s.set_defaults(func=run)
     return s
@@ -83,8 +92,10 @@ def run(a) -> int:
     else:
         from ..solver.cms import simulate
 
-        res = simulate(sc)
+        res = simulate(sc, physics="exact" if a.exact else "fast")
     out = res.summary()
+    out["physics"] = res.physics
+    out["physics_fallback"] = res.physics_fallback
     out["preset"] = None if a.config else a.preset
     text = json.dumps(out, indent=2)
     if a.json in (None, "-"):

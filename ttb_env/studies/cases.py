@@ -32,7 +32,9 @@ class Case:
     ``kf`` [N/m², both rails] ``None`` = the preset's; ``solver`` ``"cms"`` or ``"fe"``
     (``h`` is used by FE only, ``mb``/``mr`` by CMS only); ``history`` keeps the time
     histories of the mid-span and first-body outputs; ``static`` also computes the
-    quasi-static response (for the DMFs, Eq. 33; costly for large ``mr``).
+    quasi-static response (for the DMFs, Eq. 33; costly for large ``mr``); ``physics`` that of
+    :func:`ttb_env.solver.cms.simulate` for CMS, ``"fast"`` (default: equal to ``"exact"`` to ~1e-8
+    relative) or ``"exact"`` (always ``"exact"`` for FE, which has one).
     """
 
     preset: str = "paper-sprung"
@@ -47,6 +49,7 @@ class Case:
     h: float = 0.25
     history: bool = False
     static: bool = True
+    physics: str = "fast"
 
     def __post_init__(self):
         if self.preset not in PRESETS:
@@ -55,9 +58,12 @@ class Case:
             raise ValueError(f"Case.variant = {self.variant!r} is invalid: valid range is one of {list(VARIANTS)}")
         if self.solver not in ("cms", "fe"):
             raise ValueError(f"Case.solver = {self.solver!r} is invalid: valid range is 'cms' or 'fe'")
+        if self.physics not in ("fast", "exact"):
+            raise ValueError(f"Case.physics = {self.physics!r} is invalid: valid range is 'fast' or 'exact'")
         if self.solver == "fe":  # mode counts mean nothing to FE: normalise so equal FE runs share a key
             object.__setattr__(self, "mb", 1)  # (mb = 1 also keeps the scenario's dt rule out of the way)
             object.__setattr__(self, "mr", 1)
+            object.__setattr__(self, "physics", "exact")
         object.__setattr__(self, "speed", float(self.speed))
         object.__setattr__(self, "dt", float(self.dt))
         if self.kf is not None:
@@ -130,7 +136,7 @@ def run_case(case: Case) -> dict:
         res = simulate_fe(sc, h=case.h, static=False)
     else:
         tm = _track_model(sc.bridge, sc.track, sc.solver.mb, sc.solver.mr, sc.solver.n_quad)
-        res = simulate(sc, track_model=tm, static=False)
+        res = simulate(sc, track_model=tm, static=False, physics=case.physics)
     s = res.solver
     lb = sc.bridge.lb
     xm = 0.5 * lb
@@ -225,7 +231,8 @@ def load_cache(path) -> dict:
             res = dict(entry["scalars"])
             prefix = f"c{i}."
             res.update({k[len(prefix):]: v for k, v in data.items() if k.startswith(prefix)})
-            out[Case(**entry["case"])] = res
+            # entries written before Case had physics were run by the exact path
+            out[Case(**{"physics": "exact", **entry["case"]})] = res
     except (KeyError, TypeError, ValueError, AssertionError) as e:
         raise InputError(f"--cache = {str(path)!r} is not a cache of ttb converge / reproduce (format "
                          f"{CACHE_FORMAT} v{CACHE_VERSION}): {type(e).__name__}: {e}") from None

@@ -17,9 +17,10 @@ QUANTITIES = (("ub_max", "u_b max [m]", "ub"), ("Mb_max", "M_b max [kN m]", "Mb"
               ("acc_bridge_max", "body acc over span [m/s²]", "acc_bridge"))
 
 
-def converge_plan(preset: str, speed: float, quick: bool = False):
-    """The converge runs: list of ``(study, Case)``; FE references ``("fe-ref", Case)`` at every ``dt`` used."""
-    C = lambda **kw: Case(preset=preset, speed=speed, static=False, **kw)  # noqa: E731
+def converge_plan(preset: str, speed: float, quick: bool = False, physics: str = "fast"):
+    """The converge runs: list of ``(study, Case)``; FE references ``("fe-ref", Case)`` at every ``dt`` used.
+    ``physics``: of the CMS runs (:class:`~ttb_env.studies.cases.Case`), "fast" or "exact"."""
+    C = lambda **kw: Case(preset=preset, speed=speed, static=False, physics=physics, **kw)  # noqa: E731
     if quick:
         mr_s, mr_base = (4, 8, 16), dict(mb=4, dt=1e-3)
         mb_s, mb_base = (2, 4), dict(mr=16, dt=1e-3)
@@ -45,11 +46,12 @@ def _fe_ref(case: Case, refs: dict):
 
 
 def converge(preset: str, speed: float, out, quick: bool = False, jobs: int = MAX_JOBS_DEFAULT,
-             progress: bool = True, cache=None) -> Path:
-    """Run the convergence study; write table (CSV, Markdown) and plots; return the CSV path."""
+             progress: bool = True, cache=None, physics: str = "fast") -> Path:
+    """Run the convergence study; write table (CSV, Markdown) and plots; return the CSV path.
+    ``physics``: of the CMS runs, "fast" (default) or "exact" (:func:`ttb_env.solver.cms.simulate`)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    plan, h_ref = converge_plan(preset, speed, quick)
+    plan, h_ref = converge_plan(preset, speed, quick, physics)
     R = run_cases([c for _, c in plan], jobs, progress, desc=f"converge {preset}", cache=cache)
     refs = {c.dt: R[c] for _, c in plan if c.solver == "fe" and c.h == h_ref}
     stem = f"conv_{preset}_v{speed:g}"
@@ -63,7 +65,8 @@ def converge(preset: str, speed: float, out, quick: bool = False, jobs: int = MA
                      c.h if c.solver == "fe" else ""] + [r[q] for q, _, _ in QUANTITIES] + errs
                     + [h_ref, c.dt, r["wall_s"], r["total_s"], r["n_steps"]])
     cpu = sum(r["total_s"] for r in R.values())
-    notes = [f"ttb converge: {preset}, {speed:g} m/s, rail window (Eq. 6), {'quick' if quick else 'full'} grids; "
+    notes = [f"ttb converge: {preset}, {speed:g} m/s, rail window (Eq. 6), {'quick' if quick else 'full'} grids, "
+             f"{physics} CMS physics; "
              f"{len(R)} runs, {cpu:.0f} s of summed run time (one process each)",
              "peaks at bridge mid-span; body = first sprung mass / first car body at its centre; "
              "acc_bridge_max = while that body's centre is over the span",

@@ -49,6 +49,7 @@ class ReproduceConfig:
     mr: int = 8
     dt: float = 1e-3
     quick: bool = False
+    physics: str = "fast"  #: of every CMS run (:class:`~ttb_env.studies.cases.Case`): "fast" or "exact"
 
     @property
     def speeds(self):
@@ -62,6 +63,7 @@ class ReproduceConfig:
         kw.setdefault("mb", self.mb)
         kw.setdefault("mr", self.mr)
         kw.setdefault("dt", self.dt)
+        kw.setdefault("physics", self.physics)
         return Case(**kw)
 
 

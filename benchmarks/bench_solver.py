@@ -1,10 +1,13 @@
-"""Solver speed: time per Newmark step and per paper-case passage.
+"""Solver speed: time per Newmark step and per paper-case passage, exact and fast physics.
 
-Prints figures and the ratio against a baseline measured in the same run: the
-plain assembly of Eq. (30) (``CMSSolver.system``) followed by the textbook
-Newmark step (``newmark_step``).
+Prints, per case, the integration time of one passage by ``simulate(physics="exact")`` (the
+step-by-step ``CMSSolver``) and ``simulate(physics="fast")`` (the compiled ``BatchedCMSSolver``
+of one env), each the best of ``--repeat``, their ratio against a baseline measured in the same
+run: the plain assembly of Eq. (30) (``CMSSolver.system``) followed by the textbook Newmark step
+(``newmark_step``), and the whole ``simulate()`` call (model, passage, quasi-static response,
+``summary()``: what ``ttb simulate`` does) with either physics.
 
-    python benchmarks/bench_solver.py [--repeat 3]
+    python benchmarks/bench_solver.py [--repeat 3] [--cases 2]
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from ttb_env.params import SolverParams, paper_car, paper_sprung
+from ttb_env.params import paper_car, paper_sprung
 from ttb_env.solver.cms import CMSSolver, simulate
 from ttb_env.solver.newmark import newmark_step
 
@@ -27,19 +30,38 @@ def baseline_passage(sc):
     return time.perf_counter() - t0, n
 
 
+def whole(sc, physics):
+    """Seconds of ``simulate(sc, physics=physics).summary()`` and the physics that ran."""
+    t0 = time.perf_counter()
+    res = simulate(sc, physics=physics)
+    res.summary()
+    return time.perf_counter() - t0, res.physics
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--cases", type=int, default=4, help="the first N cases (default all 4)")
     a = ap.parse_args()
-    print(f"{'case':<34}{'steps':>7}{'dofs':>6}{'passage [s]':>13}{'per step [us]':>15}{'baseline [s]':>14}{'speed-up':>10}")
     cases = [("paper-sprung 20 m/s mb=mr=8", paper_sprung()), ("paper-car 20 m/s mb=mr=8", paper_car()),
              ("paper-sprung 20 m/s mb=8 mr=32", paper_sprung(mr=32)),
-             ("paper-sprung 20 m/s mb=8 mr=128", paper_sprung(mr=128))]
+             ("paper-sprung 20 m/s mb=8 mr=128", paper_sprung(mr=128))][: a.cases]
+    simulate(paper_car(), duration=0.01, static=False)  # (loads the compiled kernel once, not timed)
+    print("integration of one passage [s] (best of --repeat); ratio = that / the plain baseline; "
+          "simulate() = the whole call with summary()")
+    print(f"{'case':<34}{'steps':>7}{'dofs':>6}{'exact [s]':>11}{'fast [s]':>10}{'baseline [s]':>14}"
+          f"{'exact/base':>12}{'fast/base':>11}{'fast us/step':>14}{'simulate() exact|fast [s]':>27}")
     for name, sc in cases:
-        best = min(simulate(sc, static=False).wall_time_s for _ in range(a.repeat))
+        exact = min(simulate(sc, static=False, physics="exact").wall_time_s for _ in range(a.repeat))
+        runs = [simulate(sc, static=False, physics="fast") for _ in range(a.repeat)]
+        assert all(r.physics == "fast" for r in runs), runs[0].physics_fallback
+        fast = min(r.wall_time_s for r in runs)
         base, n = min(baseline_passage(sc) for _ in range(max(1, a.repeat - 1)))
+        we = min(whole(sc, "exact")[0] for _ in range(max(1, a.repeat - 1)))
+        wf = min(whole(sc, "fast")[0] for _ in range(max(1, a.repeat - 1)))
         s = CMSSolver(sc)
-        print(f"{name:<34}{n:>7}{s.n:>6}{best:>13.3f}{best / n * 1e6:>15.1f}{base:>14.3f}{base / best:>10.2f}")
+        print(f"{name:<34}{n:>7}{s.n:>6}{exact:>11.3f}{fast:>10.3f}{base:>14.3f}{exact / base:>12.3f}"
+              f"{fast / base:>11.4f}{fast / n * 1e6:>14.1f}{we:>14.2f} | {wf:<10.2f}")
 
 
 if __name__ == "__main__":

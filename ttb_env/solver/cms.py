@@ -733,12 +733,30 @@ def static_response(solver: CMSSolver, t, chunk: int | None = None) -> np.ndarra
     t = np.asarray(t, float)
     chunk = chunk or max(1, min(2048, int(2e7 // solver.n**2)))  # at most ~160 MB of stacked matrices
     out = np.empty((t.size, solver.n))
+    batched = type(solver).static_system is CMSSolver.static_system  # (the FE solver has its own)
     for a in range(0, t.size, chunk):
         tt = t[a: a + chunk]
         G, _, _, r, _, _ = solver.axle_rows(tt)
-        Ks, fs = zip(*(solver.static_system(G[i], r[i]) for i in range(len(tt))))
-        out[a: a + chunk] = np.linalg.solve(np.array(Ks), np.array(fs)[..., None])[..., 0]
+        if batched:
+            Ks, fs = _static_systems(solver, G, r)
+        else:
+            Ks, fs = (np.array(v) for v in zip(*(solver.static_system(G[i], r[i]) for i in range(len(tt)))))
+        out[a: a + chunk] = np.linalg.solve(Ks, fs[..., None])[..., 0]
     return out
+
+
+def _static_systems(s: CMSSolver, G, r):
+    """:meth:`CMSSolver.static_system` for a stack of axle rows ``G`` (nt, Na, nB) and ``r`` (nt, Na) at once:
+    ``K`` (nt, n, n), ``f`` (nt, n) (the same products, batched)."""
+    nB, nt = s.nB, G.shape[0]
+    Gt = np.swapaxes(G, -1, -2)
+    K = np.empty((nt, s.n, s.n))
+    K[:, :nB, :nB] = s.tb.K_B + Gt @ (s.K_aa @ G)
+    K[:, :nB, nB:] = Gt @ s.K_ia.T
+    K[:, nB:, :nB] = s.K_ia @ G
+    K[:, nB:, nB:] = s.K_ii
+    f = np.concatenate([(Gt @ (s.f_a0 - r @ s.K_aa.T)[..., None])[..., 0], s.f_i0 - r @ s.K_ia.T], axis=-1)
+    return K, f
 
 
 def passage_steps(s, duration: float | None = None) -> int:

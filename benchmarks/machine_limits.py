@@ -15,7 +15,7 @@ and divides the work of one env step of each ``--ids`` (default: the line id and
   them (:func:`profile_env.flops_per_solver_step`: predictors, vehicle elimination, the Woodbury track
   solve over the arrow blocks, back-substitution, contact); the axle rows of the single span by quintic
   Hermite interpolation of ``S^(0..2)`` and ``Z`` (``24 Na nB``), those of a line
-  (``solver/line_kernels.py``) as :func:`line_row_work` counts them over whole episodes: the ring's
+  (``solver/line_kernels.py``) as :func:`profile_env.line_row_work` counts them over whole episodes: the ring's
   Fourier columns by recurrence (``mr`` per axle), the ``psi`` columns of the spans whose support holds
   each axle (``mb`` per span), ``Z`` by the configuration's arrow blocks (over the spans in the model);
 * its **memory traffic**, the bytes of tables and state it reads or writes: the shape tables its axle
@@ -75,51 +75,6 @@ def stream_rate(megabytes, reps=20):
                2 * a.nbytes / best_of(lambda: a @ b, reps))
 
 
-def _positions(env, episodes=4):
-    """Axle positions [m] (steps, Na) at every env step of ``episodes`` episodes of ``env`` (compiled, N = 1)
-    from its resets (the speed and start of each; the positions do not depend on the actions), and the
-    speeds."""
-    core, s = env._core, env._core.solver
-    xs, vs = [], []
-    for seed in range(episodes):
-        env.reset(seed=seed)
-        k = np.arange(int(core.n_steps_episode[0])) * env.n_sub
-        t = s.t_start[0] + s.dt * k
-        xs.append(s.x0[0] + s.speed[0] * t[:, None] - s.d[None, :])
-        vs.append(float(s.speed[0]))
-    return np.concatenate(xs), vs
-
-
-def line_row_work(env, episodes=4):
-    """Multiply-adds of the line's axle rows (:func:`ttb_env.solver.line_kernels._nb_line_rows`) per solver
-    step, averaged over the env steps of ``episodes`` episodes, and the averages they rest on.
-
-    Per axle on the line: the ring's Fourier columns by recurrence, ``10 mr`` (a rotation every second
-    column, 4; ``G, G', G''`` 1 + 3 + 4 products); per span whose support holds the axle, the quintic
-    Hermite weights (~30) and ``21 mb`` (6 nodes' planes for each of ``S, S', S''``, the speed factors);
-    ``Z`` by the configuration's arrow blocks, ``2 mbm mr + mbm^2 + mr`` with ``mbm = mb x`` the spans in
-    the configuration (the solve then runs over every slot).  The irregularity under the axles (a cubic
-    per axle, as in the single span's count) is left out."""
-    s = env._core.solver
-    x, _ = _positions(env, episodes)
-    mr, mb = s.rk.shape[0], s.Dpsi.shape[3]
-    cfg = s.config_index(x[:, 0] + s.d[0])                       # the first axle's position picks it
-    n_cfg_spans = (s.cj1 - s.cj0)[cfg]                            # (steps,)
-    on = (x >= s.window[0]) & (x <= s.window[1])                  # (steps, Na)
-    hold = np.zeros(x.shape)
-    for c in np.unique(cfg):
-        sel = cfg == c
-        for j in range(s.cj0[c], s.cj1[c]):
-            L, lb = s.pseg[s.stype[j], 0], s.pseg[s.stype[j], 1]
-            xi = x[sel] - s.sxs[j]
-            hold[sel] += (xi >= -L) & (xi <= lb + L)
-    hold *= on
-    mbm = (mb * n_cfg_spans)[:, None] * on
-    per_axle = on * (10 * mr + 2 * mbm * mr + mbm * mbm + mr) + hold * (30 + 21 * mb)
-    return dict(rows=float(per_axle.sum(axis=1).mean()), holding=float(hold.sum(axis=1).mean() / s.Na),
-                spans=float(n_cfg_spans.mean()), on=float(on.mean()), mr=mr, mb=mb)
-
-
 def env_step_work(env_id):
     """The work of one env step of ``env_id`` (compiled backend, one env): a dict of its multiply-adds
     (``macs`` and their parts), the bytes of tables and state it reads and writes (``bytes`` and their parts,
@@ -127,7 +82,7 @@ def env_step_work(env_id):
     import gymnasium as gym
 
     import ttb_env  # noqa: F401
-    from profile_env import flops_per_solver_step
+    from profile_env import flops_per_solver_step, line_row_work
 
     env = gym.make(env_id, backend="compiled").unwrapped
     env.reset(seed=0)

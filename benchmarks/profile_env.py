@@ -112,7 +112,9 @@ def solver_sections(s, reps=1000, blocks=10):
     """Microseconds per solver step spent in each section of the compiled step (``SECTIONS``).
 
     Copies of ``ttb_env/solver/step_kernels.py`` that return from the step early (before the next
-    section's marker) are compiled (not cached) and timed on copies of env 0's state; differences of the
+    section's marker; a line's solver: with copies of its step, :data:`LINE_KERNEL_FILE`, calling them; the
+    first section is then the line's rows) are compiled (not cached) and timed on copies of env 0's state;
+    differences of the
     cumulative times give each section.  Each time is the best of ``blocks`` rounds of ``reps`` steps,
     the variants interleaved within each round.  Caveat: LLVM deletes the code after an early return,
     and with it work that the kept part only fed; small sections then scatter (see
@@ -127,7 +129,8 @@ def solver_sections(s, reps=1000, blocks=10):
             return src.replace(marker, "    if True:\n        return\n" + marker, 1)
         return edit
 
-    cum = _time_variants(s, _kernel_variants([upto(marker) for _, marker in SECTIONS]), reps, blocks)
+    cum = _time_variants(s, _kernel_variants([upto(marker) for _, marker in SECTIONS], line=_is_line(s)), reps,
+                         blocks)
     return [(name, t - (cum[k - 1] if k else 0.0)) for k, ((name, _), t) in enumerate(zip(SECTIONS, cum))]
 
 
@@ -194,33 +197,57 @@ def _absolute_imports(src, package):
     return re.sub(r"^([ \t]*)from[ \t]+(\.+)([\w.]*)[ \t]+import", absolute, src, flags=re.MULTILINE)
 
 
-def _kernel_variants(edits):
+#: The line's step (``--sections`` of a line id): its rows and driver, compiled with each copy of
+#: :data:`KERNEL_FILE` (whose ``_nb_env_solve`` the line's step calls).
+LINE_KERNEL_FILE = "ttb_env/solver/line_kernels.py"
+
+
+def _kernel_variants(edits, line=False):
     """Modules compiled (not cached) from :data:`KERNEL_FILE` with each source edit of ``edits``
     (functions ``src -> src``) applied; returns the modules in order.  The copies import what the file
     imports relatively (``ttb_env.solver.dense``, ``ttb_env.jit``) from the package itself; their
-    decorator is the project's without the on-disk cache."""
+    decorator is the project's without the on-disk cache.  ``line``: each module is instead a copy of
+    :data:`LINE_KERNEL_FILE` (unedited) that imports the solve from the edited copy of :data:`KERNEL_FILE`."""
     import importlib.util
     import inspect
+    import sys
     import tempfile
 
+    import ttb_env.solver.line_kernels as line_kernels
     import ttb_env.solver.step_kernels as kernels
 
-    src = _absolute_imports(inspect.getsource(kernels), kernels.__package__)
     jit_import = "from ttb_env.jit import jit, prange\n"
-    if src.count(jit_import) != 1:
-        raise RuntimeError(f"{KERNEL_FILE}: the import line {jit_import.strip()!r} not found once")
-    src = src.replace(jit_import, _UNCACHED_JIT)
+
+    def uncached(module, path):
+        src = _absolute_imports(inspect.getsource(module), module.__package__)
+        if src.count(jit_import) != 1:
+            raise RuntimeError(f"{path}: the import line {jit_import.strip()!r} not found once")
+        return src.replace(jit_import, _UNCACHED_JIT)
+
+    src = uncached(kernels, KERNEL_FILE)
+    line_src = uncached(line_kernels, LINE_KERNEL_FILE) if line else None
+    step_import = f"from {kernels.__name__} import"
+    if line and line_src.count(step_import) != 1:
+        raise RuntimeError(f"{LINE_KERNEL_FILE}: the import {step_import!r} not found once")
     mods = []
     holder = tempfile.TemporaryDirectory()  # kept until exit (the kernels compile at their first call)
     _VARIANT_DIRS.append(holder)
     tmp = holder.name
-    for k, edit in enumerate(edits):
-        path = os.path.join(tmp, f"_step_kernels_variant_{k}.py")
+
+    def load(name, text):
+        path = os.path.join(tmp, f"{name}.py")
         with open(path, "w") as f:
-            f.write(edit(src))
-        spec = importlib.util.spec_from_file_location(f"_step_kernels_variant_{k}", path)
+            f.write(text)
+        spec = importlib.util.spec_from_file_location(name, path)
         mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod  # (a line copy imports its step copy by name)
         spec.loader.exec_module(mod)
+        return mod
+
+    for k, edit in enumerate(edits):
+        mod = load(f"_step_kernels_variant_{k}", edit(src))
+        if line:
+            mod = load(f"_line_kernels_variant_{k}", line_src.replace(step_import, f"from {mod.__name__} import"))
         mods.append(mod)
     return mods
 
@@ -232,12 +259,13 @@ def _time_variants(s, mods, reps, blocks):
     cf = np.zeros((reps, s.N, s.Na))        # the histories the env's interval asks for, one row per step
     ax = np.zeros((reps, s.N, 2, s.Na))
     best = [float("inf")] * len(mods)
+    line = _is_line(s)
     for b in range(blocks + 1):
         for k, mod in enumerate(mods):
             s.q[:], s.qd[:], s.qdd[:], s.step_index[:] = (a.copy() for a in state)
             args = s.kernel_args(reps, contact_out=cf, axle_out=ax)
             t0 = time.perf_counter()
-            mod._nb_env(0, *args)
+            (mod._nb_line_env if line else mod._nb_env)(0, *args)
             if b:
                 best[k] = min(best[k], (time.perf_counter() - t0) / reps)
     s.q[:], s.qd[:], s.qdd[:], s.step_index[:] = state
@@ -271,8 +299,59 @@ def solver_knockouts(s, reps=600, blocks=8):
     return [(name, t[0] - tk) for (name, *_), tk in zip(KNOCKOUTS, t[1:])], t[0]
 
 
+def _is_line(s):
+    """Whether ``s`` is a line's solver (:class:`~ttb_env.solver.batched_line.BatchedLineSolver`: ring rail,
+    ``psi`` tables per span type)."""
+    return hasattr(s, "Dpsi")
+
+
+def _positions(env, episodes=4):
+    """Axle positions [m] (steps, Na) at every env step of ``episodes`` episodes of ``env`` (compiled, N = 1,
+    unwrapped) from its resets (the speed and start of each; the positions do not depend on the actions)."""
+    core, s = env._core, env._core.solver
+    xs = []
+    for seed in range(episodes):
+        env.reset(seed=seed)
+        k = np.arange(int(core.n_steps_episode[0])) * env.n_sub
+        t = s.t_start[0] + s.dt * k
+        xs.append(s.x0[0] + s.speed[0] * t[:, None] - s.d[None, :])
+    return np.concatenate(xs)
+
+
+def line_row_work(env, episodes=4):
+    """Multiply-adds of a line's axle rows (:func:`ttb_env.solver.line_kernels._nb_line_rows`) per solver
+    step, averaged over the env steps of ``episodes`` episodes of ``env`` (unwrapped, compiled, a line id;
+    it is reset), and the averages they rest on.
+
+    Per axle on the line: the ring's Fourier columns by recurrence, ``10 mr`` (a rotation every second
+    column, 4; ``G, G', G''`` 1 + 3 + 4 products); per span whose support holds the axle, the quintic
+    Hermite weights (~30) and ``21 mb`` (6 nodes' planes for each of ``S, S', S''``, the speed factors);
+    ``Z`` by the configuration's arrow blocks, ``2 mbm mr + mbm^2 + mr`` with ``mbm = mb x`` the spans in
+    the configuration (the solve then runs over every slot).  The irregularity under the axles (a cubic
+    per axle, as in the single span's count) is left out."""
+    s = env._core.solver
+    x = _positions(env, episodes)
+    mr, mb = s.rk.shape[0], s.Dpsi.shape[3]
+    cfg = s.config_index(x[:, 0] + s.d[0])                       # the first axle's position picks it
+    n_cfg_spans = (s.cj1 - s.cj0)[cfg]                            # (steps,)
+    on = (x >= s.window[0]) & (x <= s.window[1])                  # (steps, Na)
+    hold = np.zeros(x.shape)
+    for c in np.unique(cfg):
+        sel = cfg == c
+        for j in range(s.cj0[c], s.cj1[c]):
+            L, lb = s.pseg[s.stype[j], 0], s.pseg[s.stype[j], 1]
+            xi = x[sel] - s.sxs[j]
+            hold[sel] += (xi >= -L) & (xi <= lb + L)
+    hold *= on
+    mbm = (mb * n_cfg_spans)[:, None] * on
+    per_axle = on * (10 * mr + 2 * mbm * mr + mbm * mbm + mr) + hold * (30 + 21 * mb)
+    return dict(rows=float(per_axle.sum(axis=1).mean()), holding=float(hold.sum(axis=1).mean() / s.Na),
+                spans=float(n_cfg_spans.mean()), on=float(on.mean()), mr=mr, mb=mb)
+
+
 def flops_per_solver_step(s):
-    """Multiply-adds of one compiled Newmark step (Woodbury path) from the model sizes."""
+    """Multiply-adds of one compiled Newmark step (Woodbury path) from the model sizes (``rows``: the single
+    span's axle rows by quintic Hermite interpolation of ``S`` and ``Z``; a line's: :func:`line_row_work`)."""
     Na, nB, n, ni, na, Nv = s.Na, s.nB, s.n, s.n_i, s.n_a, s.Nv
     mb, mr = s.mb, s.nB - s.mb
     rows = Na * nB * (18 + (0 if s.direct else 6))          # S, S', S'' (and Z) by quintic Hermite
@@ -364,6 +443,8 @@ def main(argv=None):
           f"(x{t_base / t_step:.1f}); reset {t_reset * 1e3:.2f} ms in the flow "
           f"({per_call(lambda: env.reset(), a.duration / 2) * 1e3:.2f} ms in a loop of resets)")
     f = flops_per_solver_step(s)
+    if _is_line(s):
+        f["rows"] = line_row_work(u)["rows"]  # (resets the env: after the timings)
     tot = sum(f.values())
     print(f"multiply-adds per solver step: {tot:.0f} ({', '.join(f'{k} {v:.0f}' for k, v in f.items())}); "
           f"{tot * u.n_sub / (t_solver * 1e9):.2f} G multiply-adds/s in the solver")
@@ -379,7 +460,9 @@ def main(argv=None):
         for name, t in parts:
             print(f"| {name:32s} | {t * us:9.2f} | {t / total:6.1%} |")
         print(f"| {'total':32s} | {total * us:9.2f} | {1:6.0%} |")
-    if a.knockouts:
+    if a.knockouts and _is_line(s):
+        print(f"\n--knockouts: not for a line id ({a.id}): its markers are in the single span's rows")
+    elif a.knockouts:
         env.reset(seed=2)
         parts, full = solver_knockouts(s)
         print("\none solver step by knock-out (us saved when a part is removed, the rest of the step kept; "

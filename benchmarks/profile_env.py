@@ -372,7 +372,7 @@ def main(argv=None):
     ap.add_argument("--id", default="ttb_env/TrainTrackBridge-v0")
     ap.add_argument("--duration", type=float, default=2.0)
     ap.add_argument("--sections", action="store_true",
-                    help="also time each section of the compiled solver step (compiles 7 copies, ~2 min)")
+                    help="also time each section of the compiled solver step (compiles 7 copies, ~2 min; of a line id with its step, ~6 min on a busy machine)")
     ap.add_argument("--knockouts", action="store_true",
                     help="also time each part of the solver step by removing it (compiles 11 copies, ~3 min)")
     a = ap.parse_args(argv)

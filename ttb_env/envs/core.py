@@ -76,6 +76,7 @@ class EnvCore:
         self.speed = np.zeros(N)
         self.n_steps_episode = np.zeros(N, np.int64)
         self.episode_profiles = [None] * N
+        self._settings_views = None
         filt = comfort.WeightingFilter(t.fs, "Wk")
         self.sos = np.ascontiguousarray(filt.sos)
         # the reward's own filter when it is not Wk (EN 12299 Wb); else an unused cascade
@@ -240,6 +241,7 @@ class EnvCore:
     def __getstate__(self):
         state = self.__dict__.copy()  # the arena is rebuilt after unpickling or copying
         state.pop("A", None)
+        state["_settings_views"] = None  # (views of the arena)
         state["_arena_values"] = dict(self.A._views) if self.physics == "exact" else self._env_values()
         return state
 
@@ -401,9 +403,15 @@ class EnvCore:
     def settings_info(self):
         """The actual stiffness [N/m] and damping [N s/m] of every controlled element and its bump stop's force [N],
         each (N, Nv, n_ctrl) (:data:`~ttb_env.envs.observation.SETTING_INFO_KEYS`)."""
-        idx, P = self.task.ctrl_idx, self.P
-        return {"suspension_k": P.k[:, :, idx].copy(), "suspension_c": P.c[:, :, idx].copy(),
-                "bump_stop_force": P.f_el[:, :, idx].copy()}
+        cache = self._settings_views
+        if cache is None or cache[0] is not self.A:  # (the arena's k, c, f_el, built again with the arena)
+            idx, P = self.task.ctrl_idx, self.P
+            run = idx.size > 0 and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size))
+            sel = slice(int(idx[0]), int(idx[0]) + idx.size) if run else idx  # (a slice: a view, copied below)
+            cache = self._settings_views = (self.A, sel, P.k, P.c, P.f_el)
+        sel = cache[1]
+        return {"suspension_k": cache[2][:, :, sel].copy(), "suspension_c": cache[3][:, :, sel].copy(),
+                "bump_stop_force": cache[4][:, :, sel].copy()}
 
     def step_info(self, out):
         """The info arrays (N,) after a step, from the transition's ``out``."""

@@ -8,7 +8,9 @@ envs with the env index innermost, so that every operation of the step runs acro
 (``for l in range(LANES)`` innermost: what LLVM vectorises).  The rows ``G, G', G'', Z`` and the
 irregularity of each env come from the package's own row kernels (``_nb_line_rows`` / ``_nb_rows``),
 copied into the lanes (``block_load``); the state goes back into the envs' rows after the step
-(``block_store``).  Envs are grouped by track configuration (one block, one configuration).
+(``block_store``).  Envs are grouped by track configuration (one block, one configuration).  On a line the
+block step works over every column of the model, while the package's step works in each configuration's
+compact columns (``ttb_env.solver.line_kernels``): compare on the single span for the layout alone.
 
 The script checks that the block step gives the package's step (states, contact forces, axle states:
 printed relative differences; bit-identical where LLVM fuses the same multiply-adds) and times both in
@@ -401,14 +403,15 @@ def block_store(ev, nl, state, lane, cout, xout):
 
 @jit()
 def run_blocks(M, EV, NL, CB, state, veh, work, lane, vl, rows_line, line, tracks, const, table, irr, sc, perm, cout,
-               xout, what, RB):
-    """``M`` steps of the blocks (EV (nb, LANES), NL (nb,), CB (nb,)); ``what``: 0 all, 1 load only, 2 solve only."""
+               xout, what, RB, stracks):
+    """``M`` steps of the blocks (EV (nb, LANES), NL (nb,), CB (nb,)); ``what``: 0 all, 1 load only, 2 solve only;
+    ``tracks``: the row kernels', ``stracks = (AR, BB, RR)``: the arrow blocks over every column (the block solve's)."""
     for m in range(M):
         for b in range(EV.shape[0]):
             if what != 2:
                 block_load(EV[b], NL[b], CB[b], state, veh, work, lane, vl, rows_line, line, tracks, const, table, irr, RB)
             if what != 1:
-                block_solve(CB[b], const, veh[0], veh[1], tracks[0], tracks[1], tracks[2], lane, vl, sc, perm)
+                block_solve(CB[b], const, veh[0], veh[1], stracks[0], stracks[1], stracks[2], lane, vl, sc, perm)
             if what == 0:
                 block_store(EV[b], NL[b], state, lane, cout, xout)
 
@@ -451,14 +454,17 @@ def experiment(env_id, N, steps, rounds):
         _, state, const, line, tracks, veh, irr, outs = args
         table = (np.zeros((2, 5, 1)), np.zeros((2, 3, 1)), np.zeros(2), np.zeros(1), 0.0, 0.0, 0.0, 0.0, 1, 1)
         ltracks = tracks
+        stracks = (s.AR, s.BB, s.RR)  # (the package's step packs them on each configuration's compact columns)
     else:
         _, state, const, table, track, veh, irr, outs = args
         if not track[4]:
             raise SystemExit(f"{env_id}: the block step has only the arrow track solve (this id uses another)")
         line = (np.zeros(N, np.int64), 1.0, np.zeros(1), np.zeros(1), np.zeros(1, np.int64), np.zeros(1),
                 np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros((1, 2, 5, 1)), np.zeros((1, 2)),
-                np.zeros((1, 1)), np.zeros((1, 6)), np.zeros(1, np.int64), np.zeros(1, np.int64))
+                np.zeros((1, 1)), np.zeros((1, 6)), np.zeros(1, np.int64), np.zeros(1, np.int64),
+                np.zeros(1, np.int64), np.zeros((1, 1), np.int64), np.zeros((1, 1), np.int64))
         ltracks = (track[5][None], track[6][None], track[7][None], np.zeros((1, 1, 1)))
+        stracks = ltracks[:3]
     Na, nB, n, ni, Nv = s.Na, s.nB, s.n, s.n_i, s.Nv
     na = veh[4].shape[2]
     nf, nint = _nb_workspace_size(Na, nB, n, ni, Nv)
@@ -477,7 +483,7 @@ def experiment(env_id, N, steps, rounds):
 
     def block_steps(m, what=0):
         run_blocks(m, EV, NL, CB, state, veh, work, lane, vl, is_line, line, ltracks, const, table, irr, sc, perm,
-                   cout, xout, what, RB)
+                   cout, xout, what, RB, stracks)
 
     def package_steps(m):
         (_nb_line_steps if is_line else _nb_steps)(m, *args[1:])
@@ -490,7 +496,7 @@ def experiment(env_id, N, steps, rounds):
     for _ in range(3):
         if is_line:
             for e in range(N):
-                _nb_line_env_step(e, 0, work, state, const, line, tracks, veh, irr, outs_r, d2, d3)
+                _nb_line_env_step(e, 0, *wbufs, state, const, line, tracks, veh, irr, outs_r, d2, d3)
         else:
             _nb_steps(1, state, const, table, track, veh, irr, outs_r)
     ref = [a.copy() for a in (s.q, s.qd, s.qdd)]

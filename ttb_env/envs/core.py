@@ -193,20 +193,20 @@ class EnvCore:
                     line_cfg=(s, "cfg") if line else self._zero_cfg)
         nf, ni = T.fast_scratch_size(s.Na, s.nB, s.n, s.n_i, s.Nv, s.vehicle.B.shape[1])
         one, two, three, four = np.zeros(1), np.zeros((1, 1)), self._dummy3, np.zeros((1, 1, 1, 1))
-        i1 = np.zeros(1, np.int64)
+        i1, i2 = np.zeros(1, np.int64), np.zeros((1, 1), np.int64)
         if line:  # the line's fields, the single span's tables unused
             kinds = dict(D=three, Zn=three, tx=one, th=one, T_M=two, T_C=two, TR=three, AR=three, BB=three, RR=two,
                          l0=0.0, lb=0.0, hL=1.0, hB=1.0, nL=1, nBr=1, direct=False, arrow=True,
-                         rk=s.rk, ramp_=s.ramp_, sxs=s.sxs, Dpsi=s.Dpsi, px=s.px, ph=s.ph, pseg=s.pseg, LAR=s.AR,
-                         LBB=s.BB, LRR=s.RR, LEZ=s.EZ, rsin=s.rsin, stype=s.stype, scol=s.scol, cj0=s.cj0,
-                         cj1=s.cj1, P=s.model.phi_r.P, is_line=1)
+                         rk=s.rk, ramp_=s.ramp_, sxs=s.sxs, Dpsi=s.Dpsi, px=s.px, ph=s.ph, pseg=s.pseg, LAR=s.ARc,
+                         LBB=s.BBc, LRR=s.RR, LEZ=s.EZc, rsin=s.rsin, stype=s.stype, scol=s.scol, cj0=s.cj0,
+                         cj1=s.cj1, cmb=s.cmb, cmap=s.cmap, ccol=s.ccol, P=s.model.phi_r.P, is_line=1)
         else:
             tab = s.table
             kinds = dict(D=tab.D, Zn=s.Z_nodes, tx=tab.x, th=tab.h, T_M=s.T_M, T_C=s.T_C, TR=s.TR, AR=s.AR, BB=s.BB,
                          RR=s.RR, l0=tab.tb.l0, lb=tab.tb.lb, hL=tab.hL, hB=tab.hB, nL=tab.nL, nBr=tab.nBr,
                          direct=s.direct, arrow=s.arrow, rk=one, ramp_=one, sxs=one, Dpsi=four, px=two, ph=two,
                          pseg=two, LAR=four, LBB=four, LRR=three, LEZ=three, rsin=i1, stype=i1, scol=i1, cj0=i1,
-                         cj1=i1, P=1.0, is_line=0)
+                         cj1=i1, cmb=i1, cmap=i2, ccol=i2, P=1.0, is_line=0)
         fast = dict(a=np.array(s._a), Mi=s.vehicle.M_i, m_a=s.m_a, f0=s.vehicle.loads(s.vehicle.k0),
                     dummy3=self._dummy3, dummy2=two, fscratch=np.zeros((self.n_chunks, nf)),
                     iscratch=np.zeros((self.n_chunks, ni), np.int64),

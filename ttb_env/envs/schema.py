@@ -47,7 +47,7 @@ FAST_F = ("a", "D", "Zn", "tx", "th", "T_M", "T_C", "TR", "AR", "BB", "RR", "Mi"
           "Cia", "Caa", "fi0", "fa0", "Aii_inv", "R", "RAi", "Wg", "Wgd", "irrC", "irrxb", "irrx0", "irrh", "f0",
           "dummy3", "smm", "smv", "fscratch", "rk", "ramp_", "sxs", "Dpsi", "px", "ph", "pseg", "LAR", "LBB", "LRR",
           "LEZ", "dummy2")
-FAST_I = ("irrn", "pending", "iscratch", "rsin", "stype", "scol", "cj0", "cj1")
+FAST_I = ("irrn", "pending", "iscratch", "rsin", "stype", "scol", "cj0", "cj1", "cmb", "cmap", "ccol")
 FAST_S = ("ramp", "wlo", "whi", "l0", "lb", "hL", "hB", "nL", "nBr", "direct", "arrow", "P", "is_line")
 
 #: the ``cfg`` vector of the env group: reward, safety and observation constants

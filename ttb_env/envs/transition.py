@@ -572,7 +572,7 @@ def _fast_groups(A, irract):
     irr = (_v3(A, FF.irrC), _v2(A, FF.irrxb), _i1(A, FI.irrn), _v1(A, FF.irrx0), _v1(A, FF.irrh), irract)
     line = (_i1(A, PI.line_cfg), S[FS.P], _v1(A, FF.rk), _v1(A, FF.ramp_), _i1(A, FI.rsin), _v1(A, FF.sxs),
             _i1(A, FI.stype), _i1(A, FI.scol), _v4(A, FF.Dpsi), _v2(A, FF.px), _v2(A, FF.ph), _v2(A, FF.pseg),
-            _i1(A, FI.cj0), _i1(A, FI.cj1))
+            _i1(A, FI.cj0), _i1(A, FI.cj1), _i1(A, FI.cmb), _i2(A, FI.cmap), _i2(A, FI.ccol))
     ltracks = (_v4(A, FF.LAR), _v4(A, FF.LBB), _v3(A, FF.LRR), _v3(A, FF.LEZ))
     return state, const, table, track, veh, irr, line, ltracks
 
@@ -724,7 +724,7 @@ def _interval_range(e_lo, e_hi, active, act, start, u_now, obs, irract, A, ch):
             if _actuator(e, A):
                 _blocks(e, A, veh, fsc, isc, fo, fi)
             if is_line:
-                _nb_line_env_step(e, 0, work, state, const, line, ltracks, veh, irr, outs, dummy2, dummy3)
+                _nb_line_env_step(e, 0, fsc, isc, state, const, line, ltracks, veh, irr, outs, dummy2, dummy3)
             else:
                 _nb_env_step(e, 0, work, state, const, table, track, veh, irr, outs)
             _sample(e, A, sig, wsig, ms)

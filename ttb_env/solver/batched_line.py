@@ -166,10 +166,35 @@ class BatchedLineSolver(BatchedCMSSolver):
             self.sxs, self.stype, self.scol = np.zeros(1), np.zeros(1, np.int64), np.zeros(1, np.int64)
         self.cj0 = np.array([k[0] for k in self.keys], np.int64)
         self.cj1 = np.array([k[1] for k in self.keys], np.int64)
+        self.compact_blocks(mbs)
         ring = m.phi_r
         self.rk, self.ramp_ = ring.k.copy(), ring._amp.copy()
         self.rsin = ring._sin.astype(np.int64)
         self.table = None
+
+    def compact_blocks(self, mb):
+        """Each configuration's compact columns (the compiled step works in them,
+        :mod:`~ttb_env.solver.line_kernels`): ``cmb`` (n_cfg,) its modes in the model (``mb`` per span),
+        ``cmap`` (n_cfg, mbt) their full columns, increasing, ``ccol`` (n_cfg, max spans) each span's first
+        compact column, and ``ARc, BBc, EZc`` (the shapes of ``AR, BB, EZ``): the arrow blocks on those columns,
+        ``(3, cmb, mr)``, ``(3, cmb, cmb)`` and ``(cmb, mr)`` packed at the start of each configuration's row.
+        The slots outside a configuration are decoupled from it (their blocks' off-diagonal parts zero)."""
+        n_cfg, mbt, mr = self.AR.shape[0], self.AR.shape[2], self.AR.shape[3]
+        n_sp = max(1, int((self.cj1 - self.cj0).max(initial=0)))
+        self.cmb = np.zeros(n_cfg, np.int64)
+        self.cmap = np.zeros((n_cfg, mbt), np.int64)
+        self.ccol = np.zeros((n_cfg, n_sp), np.int64)
+        self.ARc, self.BBc, self.EZc = np.zeros_like(self.AR), np.zeros_like(self.BB), np.zeros_like(self.EZ)
+        for c in range(n_cfg):
+            spans = range(self.cj0[c], self.cj1[c])
+            cols = np.array(sorted(int(self.scol[j]) + i for j in spans for i in range(mb)), np.int64)
+            m = cols.size
+            self.cmb[c], self.cmap[c, :m] = m, cols
+            for i, j in enumerate(spans):
+                self.ccol[c, i] = int(np.searchsorted(cols, self.scol[j]))
+            self.ARc[c].reshape(-1)[:3 * m * mr] = self.AR[c][:, cols, :].reshape(-1)
+            self.BBc[c].reshape(-1)[:3 * m * m] = self.BB[c][:, cols][:, :, cols].reshape(-1)
+            self.EZc[c].reshape(-1)[:m * mr] = self.EZ[c][cols].reshape(-1)
 
     def _edges(self):
         return np.array(self.window)
@@ -318,8 +343,8 @@ class BatchedLineSolver(BatchedCMSSolver):
         state = (self.q, self.qd, self.qdd, self.step_index, self.speed, self.x0, self.t_start)
         const = (self.d, self.dt, np.array(self._a), self.ramp, self.window[0], self.window[1])
         line = (self.cfg, float(self.model.phi_r.P), self.rk, self.ramp_, self.rsin, self.sxs, self.stype,
-                self.scol, self.Dpsi, self.px, self.ph, self.pseg, self.cj0, self.cj1)
-        tracks = (self.AR, self.BB, self.RR, self.EZ)
+                self.scol, self.Dpsi, self.px, self.ph, self.pseg, self.cj0, self.cj1, self.cmb, self.cmap, self.ccol)
+        tracks = (self.ARc, self.BBc, self.RR, self.EZc)
         veh = (self.vehicle.M_i, self.m_a) + tuple(blk[n] for n in ("Kii", "Kia", "Kaa", "Cii", "Cia", "Caa", "fi0",
                                                                    "fa0", "Aii_inv", "R", "RAi", "Wg", "Wgd"))
         irrs = (irr.C, irr.xb, irr.n_int, irr.x_first, irr.step, irr.active)

@@ -17,10 +17,11 @@ from .dense import _cut, _cut2, _nb_gauss_solve, _nb_inv_at
 
 @jit()
 def _nb_workspace_size(Na, nB, n, ni, Nv):
-    """``(floats, ints)`` of the scratch of :func:`_nb_workspace_at` (in its order)."""
+    """``(floats, ints)`` of the scratch of :func:`_nb_workspace_at` (in its order), and a reserve of ``3 n`` floats
+    at the end (the line's compact copy of ``q, q', q''``, :func:`~ttb_env.solver.line_kernels._nb_line_env_step`)."""
     nf = 5 * Na * nB + 3 * Na + 2 * n + 5 * Na + ni + Nv * ni + nB + Na * Na + Na + n + 2 * Na + ni + 6 * Na \
         + nB * nB + nB * Na + max(Na, nB)
-    return nf, Na + max(Na, nB)
+    return nf + 3 * n, Na + max(Na, nB)
 
 
 @jit()
@@ -212,14 +213,16 @@ def _nb_env_step(e, s, work, state, const, table, track, veh, irr, outs):
     step_index[e] = k  # (read only above; set here so that the truncated copies of profile_env advance too)
     # ---- axle rows by quintic Hermite interpolation, irregularity by its spline
     _nb_rows(e, k, state, const, table, irr, not track[2], work)
-    _nb_env_solve(e, s, work, state, const, track, veh, outs)
+    _nb_env_solve(e, e, s, work, state, const, track, veh, outs)
 
 
 @jit()
-def _nb_env_solve(e, s, work, state, const, track, veh, outs):
+def _nb_env_solve(e, es, s, work, state, const, track, veh, outs):
     """The Newmark step of env ``e`` given its axle rows ``G, G', G'', Z`` and irregularity ``r, r', r''`` in
     ``work`` at the new step (the rest of :func:`_nb_env_step`, shared with the line's step): predictors,
-    elimination of the vehicle DOFs, the track solve, back-substitution, update, histories and contact."""
+    elimination of the vehicle DOFs, the track solve, back-substitution, update, histories and contact.  The state
+    ``q, q', q''`` is row ``es`` of ``state``'s arrays (``e`` for the single span; the line passes a compact copy of
+    the DOFs its configuration moves), everything else (vehicle blocks, outputs) row ``e``."""
     q, qd, qdd = state[0], state[1], state[2]
     d, dt, a = const[0], const[1], const[2]
     T_M, T_C, direct, TR, arrow, AR, BB, RR = track
@@ -236,8 +239,8 @@ def _nb_env_solve(e, s, work, state, const, track, veh, outs):
         Aeff, ZT, node, perm, tmp = work
     # ---- Newmark predictors
     for j in range(n):
-        u[j] = a0 * q[e, j] + a2 * qd[e, j] + a3 * qdd[e, j]
-        w[j] = a1 * q[e, j] + a4 * qd[e, j] + a5 * qdd[e, j]
+        u[j] = a0 * q[es, j] + a2 * qd[es, j] + a3 * qdd[es, j]
+        w[j] = a1 * q[es, j] + a4 * qd[es, j] + a5 * qdd[es, j]
     # the sums over the track DOFs run with the axle loop inside: 3 Na independent accumulators
     # instead of 3 dependent chains (each sum still adds its terms in the order j = 0, 1, ...)
     for ax in range(Na):
@@ -408,16 +411,16 @@ def _nb_env_solve(e, s, work, state, const, track, veh, outs):
             q1[nB + jv * ni + ki] = acc
     # ---- Newmark update
     for j in range(n):
-        qdd1 = a0 * (q1[j] - q[e, j]) - a2 * qd[e, j] - a3 * qdd[e, j]
-        qd[e, j] = qd[e, j] + dt * (0.5 * qdd[e, j] + 0.5 * qdd1)
-        qdd[e, j] = qdd1
-        q[e, j] = q1[j]
+        qdd1 = a0 * (q1[j] - q[es, j]) - a2 * qd[es, j] - a3 * qdd[es, j]
+        qd[es, j] = qd[es, j] + dt * (0.5 * qdd[es, j] + 0.5 * qdd1)
+        qdd[es, j] = qdd1
+        q[es, j] = q1[j]
     if want_q:
         for j in range(n):
-            qout[s, e, j] = q[e, j]
+            qout[s, e, j] = q[es, j]
     if want_a:
         for j in range(n):
-            aout[s, e, j] = qdd[e, j]
+            aout[s, e, j] = qdd[es, j]
     # ---- contact kinematics and forces
     if want_c or want_x:  # axle state and contact forces (Eq. 21) with the new state and rows
         # G q'_new = a1 G q_new - G w and G q''_new = a0 G q_new - G u (Newmark: q'_new = a1 q_new - w,
@@ -449,7 +452,7 @@ def _nb_env_solve(e, s, work, state, const, track, veh, outs):
                 ax = oa + ka
                 acc = fa0[e, jv, ka] - m_a[ka] * rhs[ax]
                 for ki in range(ni):
-                    acc -= Cia[e, jv, ki, ka] * qd[e, oi + ki] + Kia[e, jv, ki, ka] * q[e, oi + ki]
+                    acc -= Cia[e, jv, ki, ka] * qd[es, oi + ki] + Kia[e, jv, ki, ka] * q[es, oi + ki]
                 for kb in range(na):
                     acc -= Caa[e, jv, ka, kb] * GdxB[oa + kb] + Kaa[e, jv, ka, kb] * GxB[oa + kb]
                 cout[s, e, ka + oa] = acc

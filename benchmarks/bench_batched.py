@@ -17,8 +17,9 @@ Every figure is env steps per second (all sub-envs together) with uniformly rand
 sub-env has ended its first episode (the episodes then spread over their phases) or for ``--warmup``
 seconds; when the warm-up ended first (a line id's episodes are 3 800-8 300 steps: at N = 1024 the
 first episode would end only after minutes), the measured window holds few or no resets, and the
-resets' cost is added from the measured time of the batched reset of all N envs at the mean episode
-length (the ``resets`` column says which).  The single env is timed the same way: its steps (resets
+resets' cost is added at the mean episode length from the measured time of resetting a few sub-envs of the
+running env (``reset_mask``, the path of the autoresets; the first reset of all N envs, which also allocates
+their tables, is not a reset's cost) (the ``resets`` column says which).  The single env is timed the same way: its steps (resets
 outside the clock) plus its measured reset time at the mean episode length.  HalfCheetah's resets
 (every 1 000 steps, cheap) are in its window.  Compare the ratios within one run, not absolute figures
 across runs: the machine may be shared (the load average is printed).
@@ -169,15 +170,25 @@ def bench_vector(env_id, n, duration, warmup, parallel):
         el = time.perf_counter() - t0w
         if el >= duration:
             break
+    # the resets as the autoresets do them: a few sub-envs at a time on the running env (the first reset of all
+    # N envs above also allocates their tables, so it over-states a reset: ~3x on Line-v1)
+    k_r = min(n, 4)
+    t_auto = []
+    for r in range(2):
+        mask = np.zeros(n, bool)
+        mask[(np.arange(k_r) + r * k_r) % n] = True
+        t2 = time.perf_counter()
+        venv.reset(seed=[1000 + i for i in range(n)], options={"reset_mask": mask})
+        t_auto.append((time.perf_counter() - t2) / k_r)
     venv.close()
     del venv
     gc.collect()
     window_rate = n * n_steps / el
-    per_env_reset = t_reset / n
+    per_env_reset = float(np.mean(t_auto))
     rate = window_rate if steady else 1.0 / (1.0 / window_rate + per_env_reset / ep)
     return dict(rate=rate, window_rate=window_rate, steady=steady, warmup_steps=k, batch_steps=n_steps,
                 resets_in_window=resets, reset_s_per_env=per_env_reset, episode_steps=ep, build_s=t1 - t0,
-                chunks=chunks)
+                first_reset_s_per_env=t_reset / n, chunks=chunks)
 
 
 def main(argv=None):

@@ -88,18 +88,18 @@ def env_step_work(env_id):
     env.reset(seed=0)
     s, n_sub = env._core.solver, env.n_sub
     line = hasattr(s, "Dpsi")                                     # BatchedLineSolver: ring rail, psi tables
-    parts = flops_per_solver_step(s)
+    lw = line_row_work(env) if line else None
+    parts = flops_per_solver_step(s, lw["spans"] * lw["mb"] if line else None)  # (a line: its compact columns)
     v_max = float(env.speed_range[1])
     path = v_max * s.dt * n_sub                                   # [m] an axle travels per env step at the top speed
     if line:
-        lw = line_row_work(env)
         parts["rows"] = lw["rows"]                                # (the solve's parts as the single span's)
         h = min(float(t.h.min()) for t in s.psi_tables)
         nodes = math.ceil(path / h) + 1
-        mr, mb, mbt = lw["mr"], lw["mb"], s.mb
+        mr, mb = lw["mr"], lw["mb"]
         table_bytes = s.Na * lw["holding"] * nodes * 5 * mb * 8   # S^(0..4) of psi at each node
         mbm = mb * lw["spans"]
-        blocks = (3 * mbt * mr + 3 * mbt * mbt + 3 * mr + mbm * mr) * 8  # the configuration's AR, BB, RR (+ EZ rows)
+        blocks = (3 * mbm * mr + 3 * mbm * mbm + 3 * mr + mbm * mr) * 8  # the configuration's compact AR, BB, RR, EZ
         shared = sum(a.nbytes for a in (s.Dpsi, s.AR, s.BB, s.RR, s.EZ))
         table_desc = (f"{lw['holding']:.2f} spans' psi per axle ({nodes} nodes of 5 planes x {mb} modes), "
                       f"{lw['spans']:.2f} spans in the model, axles on the line {lw['on']:.0%}")

@@ -349,11 +349,17 @@ def line_row_work(env, episodes=4):
                 spans=float(n_cfg_spans.mean()), on=float(on.mean()), mr=mr, mb=mb)
 
 
-def flops_per_solver_step(s):
+def flops_per_solver_step(s, mb_model=None):
     """Multiply-adds of one compiled Newmark step (Woodbury path) from the model sizes (``rows``: the single
-    span's axle rows by quintic Hermite interpolation of ``S`` and ``Z``; a line's: :func:`line_row_work`)."""
-    Na, nB, n, ni, na, Nv = s.Na, s.nB, s.n, s.n_i, s.n_a, s.Nv
+    span's axle rows by quintic Hermite interpolation of ``S`` and ``Z``; a line's: :func:`line_row_work`).
+    ``mb_model``: a line's span modes in the model (mean over its steps): its step works in the configuration's
+    compact columns, ``mb_model + mr`` track DOFs (``ttb_env.solver.line_kernels``)."""
+    Na, ni, na, Nv = s.Na, s.n_i, s.n_a, s.Nv
     mb, mr = s.mb, s.nB - s.mb
+    if mb_model is not None:
+        mb = mb_model
+    nB = mb + mr
+    n = nB + Nv * ni
     rows = Na * nB * (18 + (0 if s.direct else 6))          # S, S', S'' (and Z) by quintic Hermite
     pred = 6 * n + 3 * Na * nB                                 # predictors, G w, G u, G' w
     veh = Nv * (na * (3 * na + ni) + ni * (2 * ni + 3 * na) + 2 * ni * ni + na * ni) + Na * nB * (1 + 2 * na)
@@ -442,9 +448,12 @@ def main(argv=None):
     print(f"\nenv steps/s: compiled {1 / t_step:.0f}, exact baseline {1 / t_base:.0f} "
           f"(x{t_base / t_step:.1f}); reset {t_reset * 1e3:.2f} ms in the flow "
           f"({per_call(lambda: env.reset(), a.duration / 2) * 1e3:.2f} ms in a loop of resets)")
-    f = flops_per_solver_step(s)
     if _is_line(s):
-        f["rows"] = line_row_work(u)["rows"]  # (resets the env: after the timings)
+        lw = line_row_work(u)  # (resets the env: after the timings)
+        f = flops_per_solver_step(s, lw["spans"] * lw["mb"])  # (the line's compact columns)
+        f["rows"] = lw["rows"]
+    else:
+        f = flops_per_solver_step(s)
     tot = sum(f.values())
     print(f"multiply-adds per solver step: {tot:.0f} ({', '.join(f'{k} {v:.0f}' for k, v in f.items())}); "
           f"{tot * u.n_sub / (t_solver * 1e9):.2f} G multiply-adds/s in the solver")

@@ -20,7 +20,7 @@ import argparse
 import time
 
 from ttb_env.params import paper_car, paper_sprung
-from ttb_env.solver.cms import simulate
+from ttb_env.solver.passage import simulate
 from ttb_env.solver.fem import simulate_fe
 
 KEYS = ["bridge_midspan_displacement_max", "bridge_midspan_moment_max", "bridge_midspan_acceleration_max",

@@ -16,7 +16,8 @@ import argparse
 import time
 
 from ttb_env.params import paper_car, paper_sprung
-from ttb_env.solver.cms import CMSSolver, simulate
+from ttb_env.solver.cms import CMSSolver
+from ttb_env.solver.passage import simulate
 from ttb_env.solver.newmark import newmark_step
 
 

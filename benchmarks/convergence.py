@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 
 from ttb_env.params import PRESETS, SolverParams
-from ttb_env.solver.cms import simulate
+from ttb_env.solver.passage import simulate
 
 KEYS = [("bridge_midspan_displacement_max", "u_b [m]"), ("bridge_midspan_moment_max", "M_b [N m]"),
         ("rail_midspan_displacement_max", "u_r [m]"), ("rail_relative_midspan_displacement_max", "u_r-u_b [m]"),

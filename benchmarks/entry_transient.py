@@ -24,7 +24,7 @@ import numpy as np
 
 from ttb_env.envs.config import approach_length_auto
 from ttb_env.params import Scenario, SolverParams, TrackParams, TrainParams, VEHICLE_PRESETS
-from ttb_env.solver.cms import simulate
+from ttb_env.solver.passage import simulate
 
 
 def cases(vehicle, n_veh, speed, modes_per_m, dt):

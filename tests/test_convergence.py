@@ -5,7 +5,7 @@ import pytest
 
 from ttb_env.params import SolverParams, paper_car, paper_sprung
 from ttb_env.physics.track import TrackBridgeModel
-from ttb_env.solver.cms import simulate
+from ttb_env.solver.passage import simulate
 
 KEYS = ["bridge_midspan_displacement_max", "bridge_midspan_moment_max", "rail_midspan_displacement_max",
         "rail_relative_midspan_displacement_max", "first_car_body_acceleration_max"]

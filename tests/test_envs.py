@@ -9,7 +9,7 @@ import pytest
 
 import ttb_env  # noqa: F401  (registers the ids)
 from ttb_env.envs import ENV_CONFIGS
-from ttb_env.solver.cms import simulate
+from ttb_env.solver.passage import simulate
 
 IDS = sorted(ENV_CONFIGS)
 SPAN_IDS = [i for i in IDS if ENV_CONFIGS[i].get("line") is None]  # one span (the line ids: test_line_envs.py)

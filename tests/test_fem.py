@@ -9,7 +9,8 @@ from scipy.sparse.linalg import spsolve, splu
 
 from ttb_env.params import (G_ACC, BridgeParams, FullCarVehicle, RigidCarVehicle, Scenario, SolverParams,
                             SprungMassVehicle, TrackParams, TrainParams, paper_car, paper_sprung)
-from ttb_env.solver.cms import CMSSolver, simulate
+from ttb_env.solver.cms import CMSSolver
+from ttb_env.solver.passage import simulate
 from ttb_env.solver.fem import (BandedSPD, FESimulationResult, FESolver, FETrackBridgeModel, check_element_size,
                                 hermite, simulate_fe)
 
@@ -329,7 +330,7 @@ def test_quasi_static_influence_agrees_with_converged_cms():
     sc = paper_sprung(mb=32, mr=8, dt=5e-5)
     c, f = CMSSolver(sc), FESolver(sc.replace(solver=SolverParams()), h=0.5)
     t = np.linspace(0.0, 10.7, 1500)
-    from ttb_env.solver.cms import static_response
+    from ttb_env.solver.passage import static_response
 
     Qc, Qf = static_response(c, t)[:, : c.nB], f.static_states(t)[:, : f.nB]
     for x in (3.0, 10.0, 15.0):

@@ -8,7 +8,8 @@ import pytest
 from ttb_env.params import (G_ACC, FullCarVehicle, RigidCarVehicle, Scenario, SolverParams, SprungMassVehicle,
                             TrainParams, paper_car, paper_sprung)
 from ttb_env.physics.vehicles import build_vehicle
-from ttb_env.solver.cms import CMSSolver, simulate, static_response
+from ttb_env.solver.cms import CMSSolver
+from ttb_env.solver.passage import simulate, static_response
 
 
 def one_mass(**kw):

@@ -6,7 +6,8 @@ Muscolino & Sofi (2005), see ``docs/method.md``.  SI units throughout.
 
 from .params import (BridgeParams, FullCarVehicle, RigidCarVehicle, Scenario, SolverParams, SprungMassVehicle,
                      TrackParams, TrainParams, load_scenario, paper_car, paper_sprung, save_scenario)
-from .solver.cms import CMSSolver, SimulationResult, simulate
+from .solver.cms import CMSSolver
+from .solver.passage import SimulationResult, simulate
 from .solver.fem import FESolver, simulate_fe
 
 __version__ = "0.1.0"

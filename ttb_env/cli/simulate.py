@@ -90,7 +90,7 @@ def run(a) -> int:
 
         res = simulate_fe(sc, h=a.h)
     else:
-        from ..solver.cms import simulate
+        from ..solver.passage import simulate
 
         res = simulate(sc, physics="exact" if a.exact else "fast")
     out = res.summary()

@@ -68,7 +68,8 @@ from scipy.linalg.blas import dsbmv
 from scipy.linalg.lapack import dpbtrf, dpbtrs
 
 from ..params import BridgeParams, Scenario, TrackParams
-from .cms import CMSSolver, SimulationResult, contact_forces, run_passage
+from .cms import CMSSolver, contact_forces
+from .passage import SimulationResult, run_passage
 
 DEFAULT_H = 0.25  #: default element size [m]
 MAX_TRACK_DOFS = 400_000  #: largest admissible mesh (free track DOFs)
@@ -886,7 +887,7 @@ def simulate_fe(scenario: Scenario, irregularity=None, duration: float | None = 
                 h: float = DEFAULT_H, moment: str = "consistent", irregularity_ramp: float = 0.0) -> FESimulationResult:
     """Run a whole passage (or ``duration`` [s]) with the finite-element solver.
 
-    Same conventions as :func:`ttb_env.solver.cms.simulate`: from ``t_start`` until the
+    Same conventions as :func:`ttb_env.solver.passage.simulate`: from ``t_start`` until the
     last axle leaves the window region; ``static=True`` adds the quasi-static response
     (same train positions, no convective terms) for Eq. (33).
 

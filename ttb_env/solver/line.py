@@ -22,7 +22,8 @@ import numpy as np
 
 from ..line import LineScenario
 from ..physics.line_track import LineTrackModel
-from .cms import CMSSolver, passage_steps
+from .cms import CMSSolver
+from .passage import passage_steps
 
 
 class LineSolver(CMSSolver):

@@ -33,7 +33,7 @@ class Case:
     (``h`` is used by FE only, ``mb``/``mr`` by CMS only); ``history`` keeps the time
     histories of the mid-span and first-body outputs; ``static`` also computes the
     quasi-static response (for the DMFs, Eq. 33; costly for large ``mr``); ``physics`` that of
-    :func:`ttb_env.solver.cms.simulate` for CMS, ``"fast"`` (default: equal to ``"exact"`` to ~1e-8
+    :func:`ttb_env.solver.passage.simulate` for CMS, ``"fast"`` (default: equal to ``"exact"`` to ~1e-8
     relative) or ``"exact"`` (always ``"exact"`` for FE, which has one).
     """
 
@@ -127,7 +127,7 @@ def run_case(case: Case) -> dict:
     ``disp_max`` (max |displacement of that body from its static equilibrium on rigid
     support| [m]); ``wall_s`` (integration), ``total_s`` (whole call), ``n_steps``.
     """
-    from ..solver.cms import simulate, static_response
+    from ..solver.passage import simulate, static_response
     from ..solver.fem import simulate_fe
 
     t0 = time.perf_counter()

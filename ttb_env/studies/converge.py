@@ -48,7 +48,7 @@ def _fe_ref(case: Case, refs: dict):
 def converge(preset: str, speed: float, out, quick: bool = False, jobs: int = MAX_JOBS_DEFAULT,
              progress: bool = True, cache=None, physics: str = "fast") -> Path:
     """Run the convergence study; write table (CSV, Markdown) and plots; return the CSV path.
-    ``physics``: of the CMS runs, "fast" (default) or "exact" (:func:`ttb_env.solver.cms.simulate`)."""
+    ``physics``: of the CMS runs, "fast" (default) or "exact" (:func:`ttb_env.solver.passage.simulate`)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     plan, h_ref = converge_plan(preset, speed, quick, physics)

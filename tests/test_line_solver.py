@@ -139,11 +139,17 @@ def test_batched_line_solver_equals_the_line_solver():
     fast.reset(speed=np.array(speeds), irregularity=prof)
     exact = [LineSolver(sc.replace(speed=v), prof, switch_every=5, model=fast.model) for v in speeds]
     err = 0.0
+    mbt = fast.AR.shape[2]
     for _ in range(6):
         fast.step(500)
         for i, s in enumerate(exact):
             s.step(500)
             err = max(err, np.abs(fast.q[i] - s.q).max() / np.abs(s.q).max())
+            # the step works in the configuration's compact columns: the slots outside it stay at rest, exactly
+            c = fast.cfg[i]
+            off = np.setdiff1d(np.arange(mbt), fast.cmap[c, :fast.cmb[c]])
+            assert fast.cmb[c] == fast.model.mb_span * (fast.cj1[c] - fast.cj0[c])
+            assert not np.any(fast.q[i, off]) and not np.any(fast.qd[i, off]) and not np.any(fast.qdd[i, off])
     assert err <= 1e-9
     assert list(fast.switches) == [s.switches for s in exact] and min(fast.switches) >= 4
 

@@ -204,9 +204,8 @@ def _nb_line_env_step(e, s, fbuf, ibuf, state, const, line, tracks, veh, irr, ou
     nB = n - nv
     mbt = nB - mr
     ncs = nc + nv
-    nf, _ = _nb_workspace_size(Na, nB, n, ni, Nv)
-    work = _nb_workspace_at(fbuf, ibuf, Na, nc, ncs, ni, Nv)
-    st = _view(fbuf, nf - 3 * n, (3, 1, ncs))  # (the reserve at the end of the scratch)
+    work = _nb_workspace_at(fbuf, ibuf, Na, nc, ncs, ni, Nv)  # (carved for the compact sizes)
+    st = _view(work[30], 0, (3, 1, ncs))
     qc, qdc, qddc = st[0], st[1], st[2]
     _nb_line_rows_c(e, k, state, const, line, tracks, irr, work)
     for jj in range(ncs):

@@ -17,8 +17,8 @@ from .dense import _cut, _cut2, _nb_gauss_solve, _nb_inv_at
 
 @jit()
 def _nb_workspace_size(Na, nB, n, ni, Nv):
-    """``(floats, ints)`` of the scratch of :func:`_nb_workspace_at` (in its order), and a reserve of ``3 n`` floats
-    at the end (the line's compact copy of ``q, q', q''``, :func:`~ttb_env.solver.line_kernels._nb_line_env_step`)."""
+    """``(floats, ints)`` of the scratch of :func:`_nb_workspace_at` (in its order; its last ``3 n`` floats hold the
+    line's compact copy of ``q, q', q''``, :func:`~ttb_env.solver.line_kernels._nb_line_env_step`)."""
     nf = 5 * Na * nB + 3 * Na + 2 * n + 5 * Na + ni + Nv * ni + nB + Na * Na + Na + n + 2 * Na + ni + 6 * Na \
         + nB * nB + nB * Na + max(Na, nB)
     return nf + 3 * n, Na + max(Na, nB)
@@ -58,10 +58,11 @@ def _nb_workspace_at(buf, ibuf, Na, nB, n, ni, Nv):
     Aeff, o = _cut2(buf, o, nB, nB)
     ZT, o = _cut2(buf, o, nB, Na)
     tmp, o = _cut(buf, o, max(Na, nB))
+    qs, o = _cut(buf, o, 3 * n)
     node, oi = _cut(ibuf, 0, Na)
     perm, oi = _cut(ibuf, oi, max(Na, nB))
     return (G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt,
-            Aeff, ZT, node, perm, tmp)
+            Aeff, ZT, node, perm, tmp, qs)
 
 
 @jit()
@@ -236,7 +237,7 @@ def _nb_env_solve(e, es, s, work, state, const, track, veh, outs):
     n = q.shape[1]
     a0, a1, a2, a3, a4, a5 = a[0], a[1], a[2], a[3], a[4], a[5]
     G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt, \
-        Aeff, ZT, node, perm, tmp = work
+        Aeff, ZT, node, perm, tmp, _qs = work
     # ---- Newmark predictors
     for j in range(n):
         u[j] = a0 * q[es, j] + a2 * qd[es, j] + a3 * qdd[es, j]

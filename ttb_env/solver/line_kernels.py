@@ -153,6 +153,17 @@ def _compact_blocks(AR, BB, EZ, c, mbc):
     return ARc, BBc, EZc
 
 
+@jit(inline="always")
+def _full_col(cmap, c, jj, mbc, nc, mbt, nB):
+    """The full column (or DOF) of compact column ``jj`` of configuration ``c``: its ``mbc`` span modes
+    (``cmap[c]``), then the ring's (from ``mbt``), then the vehicle DOFs (from ``nB``)."""
+    if jj < mbc:
+        return cmap[c, jj]
+    if jj < nc:
+        return mbt + jj - mbc
+    return nB + jj - nc
+
+
 @jit()
 def _nb_line_rows(e, k, state, const, line, tracks, irr, work):
     """Axle rows ``G, G', G''`` (Na, nB), ``Z`` and the irregularity of env ``e`` at its step ``k`` over every
@@ -173,8 +184,7 @@ def _nb_line_rows(e, k, state, const, line, tracks, irr, work):
         F, Cm = full[p], comp[p]
         for ax in range(Na - 1, -1, -1):
             for jj in range(nc - 1, -1, -1):
-                f = cmap[c, jj] if jj < mbc else mbt + jj - mbc
-                F[ax, f] = Cm[ax, jj]
+                F[ax, _full_col(cmap, c, jj, mbc, nc, mbt, nB)] = Cm[ax, jj]
             for f in range(mbt):
                 on = False
                 for jj in range(mbc):
@@ -209,15 +219,15 @@ def _nb_line_env_step(e, s, fbuf, ibuf, state, const, line, tracks, veh, irr, ou
     qc, qdc, qddc = st[0], st[1], st[2]
     _nb_line_rows_c(e, k, state, const, line, tracks, irr, work)
     for jj in range(ncs):
-        f = cmap[c, jj] if jj < mbc else (mbt + jj - mbc if jj < nc else nB + jj - nc)
+        f = _full_col(cmap, c, jj, mbc, nc, mbt, nB)
         qc[0, jj] = q[e, f]
         qdc[0, jj] = qd[e, f]
         qddc[0, jj] = qdd[e, f]
-    ARc, BBc, EZc = _compact_blocks(tracks[0], tracks[1], tracks[3], c, mbc)
+    ARc, BBc, _ = _compact_blocks(tracks[0], tracks[1], tracks[3], c, mbc)
     _nb_env_solve(e, 0, s, work, (qc, qdc, qddc), const, (dummy2, dummy2, False, dummy3, True, ARc, BBc,
                                                               tracks[2][c]), veh, outs)
     for jj in range(ncs):
-        f = cmap[c, jj] if jj < mbc else (mbt + jj - mbc if jj < nc else nB + jj - nc)
+        f = _full_col(cmap, c, jj, mbc, nc, mbt, nB)
         q[e, f] = qc[0, jj]
         qd[e, f] = qdc[0, jj]
         qdd[e, f] = qddc[0, jj]

@@ -391,10 +391,13 @@ def run_passage_fast(s: CMSSolver, profile, shape_dx: float, exact_steps=(), dur
     Q[0], Qd[0], Qdd[0] = s.q, s.qd, s.qdd
     F[0] = s.contact_forces()
     c1, c2 = s.dt * (1.0 - s.GAMMA), s.dt * s.GAMMA
-    s.CHUNK = 2  # (the exact steps read the rows of one step and the next, not of 512)
+    stops = [int(e) for e in exact_steps if 0 < e <= n]
     t0 = _time.perf_counter()
+    if stops:  # the exact steps' rows in one vectorised call (each step reads only its own)
+        rows = s._chunk(s.t_start + s.dt * np.asarray(stops, float))
+    s.CHUNK = 1
     k = 0
-    for stop in [int(e) for e in exact_steps if 0 < e <= n] + [n + 1]:
+    for i_stop, stop in enumerate(stops + [n + 1]):
         if stop - 1 > k:  # fast steps k+1 .. stop-1, from the state at k
             b.q[0], b.qd[0], b.qdd[0], b.step_index[0] = Q[k], Qd[k], Qdd[k], k
             sl = slice(k + 1, stop)
@@ -409,6 +412,7 @@ def run_passage_fast(s: CMSSolver, profile, shape_dx: float, exact_steps=(), dur
         if stop <= n:  # step k -> stop = k + 1 by the exact path
             s.q, s.qd, s.qdd = Q[k].copy(), Qd[k].copy(), Qdd[k].copy()
             s.step_index, s.t = k, s.t_start + k * s.dt
+            s._cache, s._cache_start = tuple(a[i_stop:i_stop + 1] for a in rows), stop
             s.step()
             Q[stop], Qd[stop], Qdd[stop] = s.q, s.qd, s.qdd
             F[stop] = s.contact_forces()

@@ -1,7 +1,6 @@
 """ttb_env/envs/observation.py: the env's scales, observation layout, command map and info keys are the ones
 the environments use (one definition, read by the baselines, the evaluation and the benchmark)."""
 
-import importlib
 import sys
 from pathlib import Path
 
@@ -18,31 +17,6 @@ ENV_ID = "ttb_env/TrainTrackBridge-v0"
 SMALL = {"mr": 8, "irregularity_components": 200}
 
 
-def _env_scalar_maps():
-    """The env's own command maps wherever they are defined: ``(where, f(u, lo, hi) on arrays)``."""
-    out = []
-    for mod, name in (("ttb_env.envs.ttb", "_scale"), ("ttb_env.envs.vector", "_scale"),
-                      ("ttb_env.envs.transition", "_scale"), ("ttb_env.kernels", "_scale")):
-        try:
-            f = getattr(importlib.import_module(mod), name)
-        except (ImportError, AttributeError):
-            continue
-        py = getattr(f, "py_func", f)  # the compiled kernels' source arithmetic
-
-        def vec(u, lo, hi, py=py):
-            u = np.asarray(u, float)
-            try:
-                r = py(u, lo, hi)            # a numpy map (np.where)
-                if np.shape(r) == u.shape:
-                    return np.asarray(r, float)
-            except (ValueError, TypeError):  # a scalar map ("if u >= 0")
-                pass
-            return np.array([py(float(x), lo, hi) for x in u.ravel()]).reshape(u.shape)
-
-        out.append((f"{mod}.{name}", vec))
-    return out
-
-
 BOUNDS = [(0.5, 1.5), (0.2, 3.0), (0.3, 1.0), (1.0, 2.7), (1.0, 1.0), (0.123456789, 4.56789)]
 
 
@@ -55,18 +29,18 @@ def test_scales_are_the_envs():
             assert getattr(ttb, name) == getattr(ob, name), name
 
 
-def test_command_map_is_bit_identical_to_the_envs():
-    maps = _env_scalar_maps()
-    assert maps, "no command map found in the env modules"
+def test_command_map_is_piecewise_linear_through_its_bounds():
     rng = np.random.default_rng(0)
     u = np.concatenate([rng.uniform(-1, 1, 4000), [-1.0, -0.5, -0.0, 0.0, 0.5, 1.0, 1e-300, -1e-300]])
     for lo, hi in BOUNDS:
         m = ob.command_to_multiple(u, lo, hi)
         assert m.dtype == np.float64 and m.shape == u.shape
-        for where, f in maps:
-            np.testing.assert_array_equal(m, f(u, lo, hi), err_msg=f"{where}, bounds {(lo, hi)}")
+        np.testing.assert_allclose(m, np.where(u >= 0, 1 + u * (hi - 1), 1 + u * (1 - lo)), rtol=1e-15, atol=0)
+        # the array function is the compiled scalar map, element by element
+        np.testing.assert_array_equal(m[:50], [ob.to_multiple(x, lo, hi) for x in u[:50]])
     assert ob.command_to_multiple(0.0, 0.5, 1.5) == 1.0
     assert ob.command_to_multiple(-1.0, 0.5, 1.5) == 0.5 and ob.command_to_multiple(1.0, 0.5, 1.5) == 1.5
+    assert ob.command_to_multiple(np.zeros((2, 3)), 0.5, 1.5).shape == (2, 3)
 
 
 def test_multiple_to_command_inverts_and_clips():
@@ -95,8 +69,9 @@ def test_env_applies_the_command_map():
     idx = u.ctrl_idx
     k = np.asarray(s.k).reshape(u.Nv, -1)[:, idx]
     c = np.asarray(s.c).reshape(u.Nv, -1)[:, idx]
-    np.testing.assert_array_max_ulp(k, u.vehicle_model.k0[idx] * ob.command_to_multiple(uk, *u.k_range), 1)
-    np.testing.assert_array_max_ulp(c, u.vehicle_model.c0[idx] * ob.command_to_multiple(uc, *u.c_range), 1)
+    # one definition of the map: the env's settings are the passive values times the map's multiples, bit for bit
+    np.testing.assert_array_equal(k, u.vehicle_model.k0[idx] * ob.command_to_multiple(uk, *u.k_range))
+    np.testing.assert_array_equal(c, u.vehicle_model.c0[idx] * ob.command_to_multiple(uc, *u.c_range))
 
 
 @pytest.mark.parametrize("kw", [{"velocity_estimates": False}, {"velocity_estimates": True},

@@ -21,8 +21,9 @@ Observation of an env with ``Nv`` cars and ``n_ctrl`` controlled elements per ca
                                        span it is on or the next one, on-span flag, that span's length
     full_state=True:                   q[n_state], q'[n_state] (the solver state, unscaled)
 
-Numpy only: nothing here imports the environment (so the env modules and the agents can both
-import it).
+Nothing here imports the environment (so the env modules and the agents can both import it).  The command
+map is compiled (:func:`to_multiple`, :func:`to_command`: the scalar maps the env's transition calls), and
+the array functions for Python run those same compiled maps, so both see one definition, bit for bit.
 """
 
 from __future__ import annotations
@@ -30,6 +31,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from ..jit import jit
 
 A_SCALE = 1.0        #: acceleration scale of the observation [m/s²]
 RATE_SCALE = 0.1     #: stroke-rate scale of the observation [m/s]
@@ -71,24 +74,50 @@ SETTING_INFO_KEYS = ("suspension_k", "suspension_c", "bump_stop_force")
 # --------------------------------------------------------------------------- command map
 
 
-def command_to_multiple(u, lo, hi):
-    """The env's command map: command ``u`` in [-1, 1] -> multiple of the passive value.
+@jit()
+def to_multiple(u, lo, hi):
+    """The env's command map: command ``u`` in [-1, 1] -> multiple of the passive value in ``[lo, hi]``.
 
-    Piecewise linear, ``0 -> 1``, ``-1 -> lo``, ``+1 -> hi`` (``lo <= 1 <= hi``, e.g. ``k_range``
-    or ``c_range``); the stiffness [N/m] or damping [N s/m] is the passive value times the
-    multiple.  Returns a float64 array of ``u``'s shape.
-    """
-    u = np.asarray(u, float)
-    return np.where(u >= 0, 1.0 + u * (hi - 1.0), 1.0 + u * (1.0 - lo))
+    Piecewise linear, ``0 -> 1``, ``-1 -> lo``, ``+1 -> hi`` (``lo <= 1 <= hi``, e.g. ``k_range`` or
+    ``c_range``); the stiffness [N/m] or damping [N s/m] is the passive value times the multiple.  Scalar,
+    compiled (the transition's :func:`~ttb_env.envs.transition._actuate` calls it)."""
+    return 1.0 + u * (hi - 1.0) if u >= 0.0 else 1.0 + u * (1.0 - lo)
+
+
+@jit()
+def to_command(m, lo, hi):
+    """Inverse of :func:`to_multiple` on ``[lo, hi]``: multiple ``m`` of the passive value -> command in
+    [-1, 1] (multiples outside ``[lo, hi]`` give the clipped command ±1; a flat side, ``lo = 1`` or
+    ``hi = 1``, gives 0).  Scalar, compiled."""
+    if m >= 1.0:
+        u = (m - 1.0) / (hi - 1.0) if hi > 1.0 else 0.0
+    else:
+        u = (m - 1.0) / (1.0 - lo) if lo < 1.0 else 0.0
+    return min(max(u, -1.0), 1.0)
+
+
+@jit()
+def _map_all(x, lo, hi, inverse, out):
+    """``out[i] = to_multiple(x[i], lo, hi)`` (``inverse``: :func:`to_command`) over flat arrays."""
+    for i in range(x.shape[0]):
+        out[i] = to_command(x[i], lo, hi) if inverse else to_multiple(x[i], lo, hi)
+
+
+def _map(x, lo, hi, inverse):
+    x = np.asarray(x, float)
+    out = np.empty(x.shape)
+    _map_all(np.ascontiguousarray(x).reshape(-1), float(lo), float(hi), inverse, out.reshape(-1))
+    return out
+
+
+def command_to_multiple(u, lo, hi):
+    """:func:`to_multiple` of every command in ``u`` (any shape): a float64 array of ``u``'s shape."""
+    return _map(u, lo, hi, False)
 
 
 def multiple_to_command(m, lo, hi):
-    """Inverse of :func:`command_to_multiple`: multiple ``m`` of the passive value -> command in [-1, 1]
-    (multiples outside ``[lo, hi]`` give the clipped command ±1).  Returns a float64 array."""
-    m = np.asarray(m, float)
-    up = (m - 1.0) / (hi - 1.0) if hi > 1.0 else np.zeros_like(m)
-    dn = (m - 1.0) / (1.0 - lo) if lo < 1.0 else np.zeros_like(m)
-    return np.clip(np.where(m >= 1.0, up, dn), -1.0, 1.0)
+    """:func:`to_command` of every multiple in ``m`` (any shape): a float64 array of ``m``'s shape."""
+    return _map(m, lo, hi, True)
 
 
 # --------------------------------------------------------------------------- layout

@@ -32,6 +32,7 @@ from ..physics.suspension import bump_force, lag_step
 from ..solver.dense import _cut, _cut2, _view
 from ..solver.line_kernels import _nb_line_env_step, _nb_line_rows
 from ..solver.step_kernels import _nb_blocks, _nb_env_step, _nb_loads, _nb_rows, _nb_workspace_at, _nb_workspace_size
+from .observation import to_command, to_multiple
 from .schema import C, EF, EI, ES, FF, FI, FS, O, PF, PI, PS
 
 # --------------------------------------------------------------------------- named views of the groups
@@ -67,22 +68,6 @@ def _i1(G, k):
 @_jit(inline="always")
 def _i2(G, k):
     return _view(G[2], G[3][k, 0], (G[3][k, 1], G[3][k, 2]))
-
-
-@_jit()
-def _scale(u, lo, hi):
-    """The command map: ``u`` in [-1, 1] -> multiple of the passive value in [lo, hi], 0 -> 1."""
-    return 1.0 + u * (hi - 1.0) if u >= 0.0 else 1.0 + u * (1.0 - lo)
-
-
-@_jit()
-def _unscale(m, lo, hi):
-    """Inverse of :func:`_scale` on [lo, hi]: multiple ``m`` of the passive value -> command in [-1, 1]."""
-    if m >= 1.0:
-        u = (m - 1.0) / (hi - 1.0) if hi > 1.0 else 0.0
-    else:
-        u = (m - 1.0) / (1.0 - lo) if lo < 1.0 else 0.0
-    return min(max(u, -1.0), 1.0)
 
 
 @_jit(inline="always")
@@ -182,8 +167,8 @@ def _actuate(e, act, u_now, A, ua):
     for jv in range(Nv):
         for ic in range(n_ctrl):
             el = ctrl_idx[ic]
-            kn = k0[el] * _scale(ua[jv * n_ctrl + ic], cfg[C.k_lo], cfg[C.k_hi])
-            cn = c0[el] * _scale(ua[m + jv * n_ctrl + ic], cfg[C.c_lo], cfg[C.c_hi])
+            kn = k0[el] * to_multiple(ua[jv * n_ctrl + ic], cfg[C.k_lo], cfg[C.k_hi])
+            cn = c0[el] * to_multiple(ua[m + jv * n_ctrl + ic], cfg[C.c_lo], cfg[C.c_hi])
             if kn != k[e, jv, el] or cn != c[e, jv, el]:
                 changed = True
             k[e, jv, el] = kn
@@ -448,8 +433,8 @@ def _observe(e, u_now, obs, A, stroke, rate):
         for jv in range(Nv):
             for ic in range(n_ctrl):
                 el = ctrl_idx[ic]
-                obs[e, o + jv * n_ctrl + ic] = _unscale(k[e, jv, el] / k0[el], cfg[C.k_lo], cfg[C.k_hi])
-                obs[e, o + m + jv * n_ctrl + ic] = _unscale(c[e, jv, el] / c0[el], cfg[C.c_lo], cfg[C.c_hi])
+                obs[e, o + jv * n_ctrl + ic] = to_command(k[e, jv, el] / k0[el], cfg[C.k_lo], cfg[C.k_hi])
+                obs[e, o + m + jv * n_ctrl + ic] = to_command(c[e, jv, el] / c0[el], cfg[C.c_lo], cfg[C.c_hi])
         o += 2 * m
     if cfg[C.preview] > 0.5:
         _observe_preview(e, A, obs[e], o, speed[e], dt)

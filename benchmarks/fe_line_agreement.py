@@ -467,8 +467,8 @@ def main(argv=None):
     t0 = time.perf_counter()
     u_st, x_st = static_peaks(line, train, mb_d, mr_d, dt_d, vspan)
     t_static = time.perf_counter() - t0
-    print(f"static peaks of the viaduct spans [mm]: " + " ".join(f"{u * 1e3:.4f}" for u in u_st) +
-          f" (first axle at " + " ".join(f"{x:.2f}" for x in x_st) + f" m; {t_static:.0f} s)")
+    print("static peaks of the viaduct spans [mm]: " + " ".join(f"{u * 1e3:.4f}" for u in u_st) +
+          " (first axle at " + " ".join(f"{x:.2f}" for x in x_st) + f" m; {t_static:.0f} s)")
     if a.quick:
         dmf_speeds = np.array([40.0, v_res, 100.0])
     else:
@@ -492,7 +492,7 @@ def main(argv=None):
     t3 = dmf_table(peaks, f1, lb, VEHICLE_PRESETS["ice3"][1]) if peaks else "(no interior DMF peak in the speeds run)\n"
     if a.quick:
         t3 += "(--quick: three speeds, the peak is not resolved)\n"
-    t3 += (f"\nStatic peaks of the four spans: " + ", ".join(f"{u * 1e3:.4f}" for u in u_st) + " mm. "
+    t3 += ("\nStatic peaks of the four spans: " + ", ".join(f"{u * 1e3:.4f}" for u in u_st) + " mm. "
            f"Sweep: {len(rows)} speeds, {vv.min():g}–{vv.max():g} m/s, mb = {mb_d}, mr = {mr_d}, dt = {dt_d:g} s, "
            f"{t_sweep:.0f} s in all (static sweep {t_static:.0f} s).")
     t3 += "".join(f" Check: {c}." for c in checks) + "\n"

@@ -60,7 +60,7 @@ def _stack(store, n_steps, shape_of):
         fill = "" if first.dtype.kind == "U" else np.nan
         arr = np.full((n_steps,) + first.shape, fill, dtype=first.dtype if fill == "" else np.float64)
         if fill == "":
-            arr = arr.astype(f"<U16")
+            arr = arr.astype("<U16")
         for t, v in by_t.items():
             arr[t] = v
         out[name] = arr

@@ -1,6 +1,5 @@
 """Convergence of the paper-case outputs in dt, mr and mb (figures in docs/convergence.md)."""
 
-import numpy as np
 import pytest
 
 from ttb_env.params import SolverParams, paper_car, paper_sprung

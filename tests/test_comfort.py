@@ -1,4 +1,4 @@
-"""Tests of ttb_env.comfort: ISO 2631-1 weighting, a_w, Sperling Wz, EN 1990 levels."""
+"""Tests of ttb_env.comfort (ISO 2631-1 weighting, a_w, EN 1990 levels) and ttb_env.sperling (Sperling Wz)."""
 
 import math
 import pickle
@@ -18,11 +18,9 @@ from ttb_env.comfort import (
     iso2631_comfort_reaction,
     iso2631_comfort_reactions,
     iso2631_sos,
-    sperling_weight_B,
-    sperling_wz,
-    sperling_wz_sine,
     weighted_rms,
 )
+from ttb_env.sperling import sperling_weight_B, sperling_wz, sperling_wz_sine
 
 # ISO 2631-1:1997 Table 3 values (factor x 1000). Wk: also in public ISO 2631 lookup tables;
 # Wd: the values quoted in the brief plus ones the analogue formula reproduces to 0.05 %.

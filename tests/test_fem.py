@@ -11,8 +11,8 @@ from ttb_env.params import (G_ACC, BridgeParams, FullCarVehicle, RigidCarVehicle
                             SprungMassVehicle, TrackParams, TrainParams, paper_car, paper_sprung)
 from ttb_env.solver.cms import CMSSolver
 from ttb_env.solver.passage import simulate
-from ttb_env.solver.fem import (BandedSPD, FESimulationResult, FESolver, FETrackBridgeModel, check_element_size,
-                                hermite, simulate_fe)
+from ttb_env.solver.fe_elements import BandedSPD, hermite
+from ttb_env.solver.fem import FESimulationResult, FESolver, FETrackBridgeModel, check_element_size, simulate_fe
 
 # --------------------------------------------------------------------------- elements and mesh
 

@@ -34,7 +34,7 @@ def test_mesh_nodes_on_every_boundary_elements_at_most_h_banded_symmetric():
     assert fe.h_max <= h and fe.n_bridge_el == (31, 31, 31)  # ceil(15.4 / 0.5) = 31 elements per span
     for A in (fe.M, fe.K, fe.C):
         assert abs(A - A.T).max() <= 1e-12 * abs(A).max()
-    from ttb_env.solver.fem import BandedSPD
+    from ttb_env.solver.fe_elements import BandedSPD
 
     assert BandedSPD(fe.K).bandwidth <= 8  # node-by-node numbering (8 where two spans share a support)
     # clamped rail ends; every support w = 0 with its rotation free; no bridge off the decks

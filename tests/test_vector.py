@@ -15,7 +15,8 @@ import ttb_env  # noqa: F401  (registers the ids)
 from ttb_env.envs.ttb import TrainTrackBridgeEnv
 from agents.vecenv import SB3VecEnvAdapter
 from ttb_env.envs.vector import TrainTrackBridgeVectorEnv
-from ttb_env.solver.batched import BatchedCMSSolver, ShapeTable, hermite_weights
+from ttb_env.solver.batched import BatchedCMSSolver
+from ttb_env.solver.tables import ShapeTable, hermite_weights
 from ttb_env.solver.cms import CMSSolver
 
 DEFAULT = "ttb_env/TrainTrackBridge-v0"

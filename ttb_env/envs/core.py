@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from .. import comfort, ride_comfort
+from .. import comfort, ride_comfort, sperling
 from ..comfort import _nb_sos_absmax
 from ..params import check_memory
 from ..physics.irregularity import IrregularityProfile
@@ -435,9 +435,9 @@ class EnvCore:
         if len(rec) <= 16:
             wz = [0.0]
         elif checked:
-            wz = comfort.sperling_wz(rec, fs)  # (one value per car)
+            wz = sperling.sperling_wz(rec, fs)  # (one value per car)
         else:
-            wz = comfort._sperling_wz_rows(np.ascontiguousarray(rec.T), float(fs), "vertical", 0.5, 30.0)
+            wz = sperling._sperling_wz_rows(np.ascontiguousarray(rec.T), float(fs), "vertical", 0.5, 30.0)
         if len(deck) < 8:
             en = float(np.abs(deck).max()) if len(deck) else 0.0
         elif not checked:

@@ -24,10 +24,11 @@ import numpy as np
 from ..jit import numba as _numba
 from ..line import LineScenario
 from ..physics.line_track import LineTrackModel
-from .batched import BatchedCMSSolver, ShapeTable, arrow_blocks
+from .batched import BatchedCMSSolver
 from .line_kernels import _nb_line_rows, _nb_line_steps, _nb_line_steps_par
 from .newmark import initial_acceleration
 from .step_kernels import _nb_workspace_at, _nb_workspace_size
+from .tables import ShapeTable, arrow_blocks
 
 __all__ = ["BatchedLineSolver", "line_keys"]
 

@@ -24,7 +24,7 @@ the ``Track`` lengths and the span lengths ``lb``; a joint shorter than ``h`` ge
 
 **Sharing with the one-span FE solver (no copies).**  The field interpolation (sparse and dense
 shape rows) is :class:`~ttb_env.solver.fem.HermiteMesh`, the base of both models; the element
-matrices and their sparse assembly are :mod:`~ttb_env.solver.fem`'s (``element_stiffness``,
+matrices and their sparse assembly are :mod:`~ttb_env.solver.fe_elements`' (``element_stiffness``,
 ``element_mass``, ``element_coo``, ``assemble_coo``).  :class:`FELineSolver` **is** a
 :class:`~ttb_env.solver.fem.FESolver` on this model: it only replaces the constructor (the model,
 and the train set up by ``CMSSolver._setup_train`` with the axle window ``[0, L]``, the paper's
@@ -61,8 +61,8 @@ import numpy as np
 
 from ..line import Bridge, Line, LineScenario, Track
 from .cms import CMSSolver
-from .fem import (DEFAULT_H, MAX_TRACK_DOFS, FESolver, HermiteMesh, assemble_coo, consistent_moment_rows,
-                  element_coo, element_mass, element_stiffness)
+from .fe_elements import assemble_coo, element_coo, element_mass, element_stiffness
+from .fem import DEFAULT_H, MAX_TRACK_DOFS, FESolver, HermiteMesh, consistent_moment_rows
 
 __all__ = ["FELineModel", "FELineSolver", "FELineResult", "simulate_fe_line", "check_line_element_size"]
 

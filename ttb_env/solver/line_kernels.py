@@ -7,7 +7,7 @@ spans in the model):
 * the ring's Fourier columns by the recurrence ``e^{i n theta} = e^{i (n-1) theta} e^{i theta}``
   (exact to ~n round-offs; no table);
 * each span's ``psi`` columns by quintic Hermite interpolation of its span type's table (the
-  :class:`~ttb_env.solver.batched.ShapeTable` of ``psi`` alone, on ``[-L_psi, lb + L_psi]``);
+  :class:`~ttb_env.solver.tables.ShapeTable` of ``psi`` alone, on ``[-L_psi, lb + L_psi]``);
 * ``Z = (A0^{-1} G^T)^T`` by the configuration's arrow structure (Schur complement on the span modes):
   ``x_b = S^{-1} (g_b - A_br D^{-1} g_r)``, ``x_r = D^{-1} (g_r - A_br^T x_b)``.
 

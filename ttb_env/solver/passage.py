@@ -241,7 +241,7 @@ def fast_shape_dx(tb) -> float | None:
     cache = tb.__dict__.setdefault("_fast_shape_dx", {})
     if FAST_SHAPE_TOL in cache:
         return cache[FAST_SHAPE_TOL]
-    from .batched import ShapeTable
+    from .tables import ShapeTable
 
     # measured (paper track, lb + 2 l0 = 100 m): error 2e-9 at h mr / length = 0.05 (mr = 128, 256); the
     # error falls as h^6, so the search starts one halving coarser than that rule and refines

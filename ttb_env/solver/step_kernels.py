@@ -128,7 +128,7 @@ def _nb_irr_axle(e, ax, x, v, s0, s1, sg, ramp, irr, r, rd, rdd):
 def _nb_hermite_at(x, on, l0, lb, hL, hB, nL, nBr, tx, th, wt):
     """Interval ``i`` (returned) of ``x`` [m] in a shape table's grid (``nL`` intervals of ``hL`` on ``[-l0, 0]``,
     ``nBr`` of ``hB`` on ``[0, lb]``, ``nL`` of ``hL`` on ``[lb, lb + l0]``; nodes ``tx``, lengths ``th``) and its
-    quintic Hermite weights times ``on`` into ``wt`` (6,) (:func:`~ttb_env.solver.batched.hermite_weights`)."""
+    quintic Hermite weights times ``on`` into ``wt`` (6,) (:func:`~ttb_env.solver.tables.hermite_weights`)."""
     n_int = th.shape[0]
     if x < 0.0:
         f = (x + l0) / hL

@@ -584,7 +584,7 @@ def test_core_follows_rebound_arrays_and_copies():
         env.reset(seed=3)
     a1, b1 = run(vec, 0, 30), run(ref, 0, 30)
     core = vec.core
-    E, P, F = core.E, core.P, core.F
+    E, F = core.E, core.F
     n_rec, n_irr = E.rec_az.shape[1], core.solver.irr.C.shape[1]
     mask = np.array([False, True])
     for env in (vec, ref):  # 30 m/s < 60 m/s: longer records; the first irregular track: larger tables

@@ -209,7 +209,7 @@ class FELineModel(HermiteMesh):
         ph = pl / pn
         self._p_x0, self._p_n, self._p_h = px, pn, ph
         self._p_e0 = np.concatenate([[0], np.cumsum(pn)[:-1]])  # first rail element of each piece
-        self.n_rail_el = ne = int(pn.sum())
+        self.n_rail_el = int(pn.sum())
         self.h_min, self.h_max = float(ph.min()), float(ph.max())
         # rail nodes: each piece's own nodes from its start, the line's end last
         self.x_nodes = np.concatenate([x + h_ * np.arange(n) for x, h_, n in zip(px, ph, pn)] + [[L]])

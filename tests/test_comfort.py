@@ -11,6 +11,7 @@ from ttb_env.comfort import (
     EN1990_BV,
     EN1990_DECK_ACC_BALLASTED,
     EN1990_DECK_ACC_DIRECT,
+    ISO2631_PARAMETERS,
     WeightingFilter,
     _analog_sections,
     en1990_comfort_level,
@@ -52,7 +53,7 @@ def test_analog_sections_are_the_same_function(weighting):
     f = np.geomspace(0.1, 200.0, 50)
     s = 2j * np.pi * f
     H = np.ones_like(s)
-    for b, a, _ in _analog_sections(weighting).values():
+    for b, a, _ in _analog_sections(ISO2631_PARAMETERS[weighting]).values():
         H *= np.polyval(b, s) / np.polyval(a, s)
     np.testing.assert_allclose(H, iso2631_analog(f, weighting), rtol=1e-12)
 

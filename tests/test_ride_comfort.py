@@ -7,12 +7,11 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from ttb_env.comfort import iso2631_analog, iso2631_sos
+from ttb_env.comfort import _analog_sections, iso2631_analog, iso2631_sos
 from ttb_env.ride_comfort import (
     EN12299_COMFORT_SCALE,
     RIDE_PARAMETERS,
     RideWeightingFilter,
-    _analog_sections,
     block_rms,
     cc,
     cc_times,
@@ -129,7 +128,7 @@ def test_analog_sections_are_the_same_function(weighting):
     f = np.geomspace(0.1, 200.0, 50)
     s = 2j * np.pi * f
     H = RIDE_PARAMETERS[weighting]["K"] * np.ones_like(s)
-    for b, a, _ in _analog_sections(weighting).values():
+    for b, a, _ in _analog_sections(RIDE_PARAMETERS[weighting]).values():
         H *= np.polyval(b, s) / np.polyval(a, s)
     np.testing.assert_allclose(H, ride_weighting_analog(f, weighting), rtol=1e-12)
 

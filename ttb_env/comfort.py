@@ -258,17 +258,18 @@ def weighting_response(f, p):
     return np.asarray(p["K"] * Hh * Hl * Ht * Hs, dtype=complex)
 
 
-def _analog_sections(weighting):
-    """Polynomial coefficients (in s, highest power first) of each analogue section.
+def _analog_sections(p):
+    """Polynomial coefficients (in s, highest power first) of each analogue section of the
+    weighting with parameters ``p`` (a row of :data:`ISO2631_PARAMETERS`, or of
+    :data:`ttb_env.ride_comfort.RIDE_PARAMETERS`: one definition for both standards).
 
     Returns
     -------
     dict
         name -> (b, a, f_char) with ``b``, ``a`` arrays of length 3 and ``f_char`` the
-        characteristic frequency [Hz] of the section. Names: "Hh", "Hl", "Ht" and, for
-        Wk only, "Hs". The gain K is not included.
+        characteristic frequency [Hz] of the section. Names: "Hh", "Hl", "Ht" and, where
+        ``p["f5"]`` is finite (Wk; Wb's upward step), "Hs". The gain K is not included.
     """
-    p = ISO2631_PARAMETERS[weighting]
     w1, w2, w3, w4 = (2.0 * np.pi * p[k] for k in ("f1", "f2", "f3", "f4"))
     out = {
         "Hh": (np.array([1.0, 0.0, 0.0]), np.array([1.0, w1 / p["Q1"], w1**2]), p["f1"]),
@@ -384,8 +385,8 @@ def iso2631_sos(fs, weighting="Wk", method="matched"):
     name = _weighting_name(weighting)
     method = _method_name(method)
     fs = _positive_fs(fs, FS_MIN)
-    sec = _analog_sections(name)
     p = ISO2631_PARAMETERS[name]
+    sec = _analog_sections(p)
     drop_lowpass = p["f2"] >= 0.9 * fs / 2.0
     rows = [_bilinear_prewarped(*sec["Hh"], fs)]
     if "Hs" in sec:

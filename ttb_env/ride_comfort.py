@@ -158,6 +158,7 @@ from .comfort import (
     ISO2631_PARAMETERS,
     WeightingFilter,
     _Q_BAND,
+    _analog_sections,
     _bilinear_prewarped,
     _df2t_step_matrix,
     _finite_array,
@@ -307,36 +308,6 @@ def wb_magnitude(f):
     return np.abs(ride_weighting_analog(f, "Wb"))
 
 
-def _analog_sections(weighting):
-    """Polynomial coefficients (in s, highest power first) of each analogue section.
-
-    The same layout as :func:`ttb_env.comfort._analog_sections` (which only knows the
-    ISO 2631-1 weightings), for the parameters of :data:`RIDE_PARAMETERS`.
-
-    Returns
-    -------
-    dict
-        name -> (b, a, f_char): ``b``, ``a`` arrays of length 3, ``f_char`` the section's
-        characteristic frequency [Hz]. Names "Hh", "Hl", "Ht" and, with an upward step,
-        "Hs". The gain K is not included.
-    """
-    p = RIDE_PARAMETERS[weighting]
-    w1, w2, w3, w4 = (2.0 * np.pi * p[k] for k in ("f1", "f2", "f3", "f4"))
-    out = {
-        "Hh": (np.array([1.0, 0.0, 0.0]), np.array([1.0, w1 / p["Q1"], w1**2]), p["f1"]),
-        "Hl": (np.array([0.0, 0.0, w2**2]), np.array([1.0, w2 / p["Q2"], w2**2]), p["f2"]),
-        "Ht": (np.array([0.0, 1.0 / w3, 1.0]),
-               np.array([1.0 / w4**2, 1.0 / (p["Q4"] * w4), 1.0]), p["f4"]),
-    }
-    if math.isfinite(p["f5"]):
-        w5, w6 = 2.0 * np.pi * p["f5"], 2.0 * np.pi * p["f6"]
-        g = (w5 / w6) ** 2
-        out["Hs"] = (g * np.array([1.0 / w5**2, 1.0 / (p["Q5"] * w5), 1.0]),
-                     np.array([1.0 / w6**2, 1.0 / (p["Q6"] * w6), 1.0]),
-                     math.sqrt(p["f5"] * p["f6"]))
-    return out
-
-
 # --------------------------------------------------------------------------------------
 # Digital weightings
 # --------------------------------------------------------------------------------------
@@ -348,8 +319,8 @@ def _design(fs, name):
     if name == "Wd":
         sos = iso2631_sos(fs, "Wd")
     else:
-        sec = _analog_sections(name)
         p = RIDE_PARAMETERS[name]
+        sec = _analog_sections(p)
         drop_lowpass = p["f2"] >= 0.9 * fs / 2.0
         rows = [_bilinear_prewarped(*sec["Hh"], fs)]
         fitted = [sec["Ht"], sec["Hl"]]

@@ -245,10 +245,14 @@ class BatchedLineSolver(BatchedCMSSolver):
         at a block start and need another: zero the slots that change owner, keep the rest of the state, solve
         Eq. (30) for ``q''``.  Only envs whose train may have reached their configuration's end are looked at
         (a step index precomputed per env).  Returns the envs switched."""
-        due = self._k_next <= self.step_index
-        idx = np.flatnonzero(due if mask is None else due & np.asarray(mask, bool))
-        if idx.size == 0:
+        if self.N == 1 and self._k_next[0] > self.step_index[0]:  # (the single env's step: nothing due)
             return []
+        due = self._k_next <= self.step_index
+        if mask is not None:
+            due &= np.asarray(mask, bool)
+        if not due.any():
+            return []
+        idx = np.flatnonzero(due)
         m = self.switch_every
         k = self.step_index[idx]
         x = self.x0[idx] + self.speed[idx] * (self.t_start[idx] + self.dt * (k + m))

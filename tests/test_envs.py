@@ -161,6 +161,38 @@ def test_pickle_render_and_subproc():
     assert env.metadata["render_fps"] > 0
 
 
+def test_compiled_backend_renders_its_own_run():
+    """backend="compiled" with render_mode: the frames are drawn from an exact solver handed the compiled step's
+    state (EnvCore.exact_view), so rendering leaves the run as it is, the view holds the state and configuration
+    of the line, its axle state is the compiled step's, and the frame is the exact backend's picture."""
+    kw = dict(FAST, speed_range=(90.0, 90.0))
+    runs = {name: gym.make("ttb_env/Viaduct-v1", **k, **kw) for name, k in
+            (("drawn", dict(backend="compiled", render_mode="rgb_array")), ("plain", dict(backend="compiled")),
+             ("exact", dict(backend="exact", render_mode="rgb_array")))}
+    rng = np.random.default_rng(3)
+    obs = {name: env.reset(seed=1)[0] for name, env in runs.items()}
+    fast = runs["drawn"].unwrapped.solver
+    span = runs["drawn"].unwrapped.task.line.bridges[0]
+    frames = []
+    while fast.axle_positions()[0].max() < span.x_end + 10.0:  # until the first axle is on span 2
+        a = rng.uniform(-1, 1, runs["drawn"].action_space.shape)
+        obs = {name: env.step(a)[0] for name, env in runs.items()}
+        if len(frames) < 2 or fast.axle_positions()[0].max() >= span.x_end:
+            frames.append(runs["drawn"].render())
+    assert np.array_equal(obs["drawn"], obs["plain"])  # drawing changed nothing of the run
+    core = runs["drawn"].unwrapped._core
+    view = core.exact_view(0)
+    assert view.tb.key == fast.keys[fast.cfg[0]] and np.array_equal(view.q, fast.q[0])
+    va, vad = view.axle_state()
+    fa, fad = fast.axle_state(0)
+    assert np.abs(va - fa.ravel()).max() <= 1e-8 * np.abs(fa).max()
+    assert np.abs(vad - fad.ravel()).max() <= 1e-8 * np.abs(fad).max()
+    img, ref = frames[-1], runs["exact"].render()
+    assert img.shape == ref.shape and img.dtype == np.uint8
+    assert np.mean(img != ref) < 1e-3, np.mean(img != ref)  # the exact backend's picture (same run to ~1e-9)
+    assert core.exact_view(0) is view  # built once per episode
+
+
 def test_render_line():
     """A line env renders a window of the line around the train: deterministic, and a frame on the viaduct shows
     decks (tab:blue) where a frame at the start, on plain track, shows none."""

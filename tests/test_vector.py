@@ -538,8 +538,7 @@ def test_compiled_env_input_checks_and_pickling():
     assert np.array_equal(c0, obs) and np.array_equal(clone.step(good)[0], o1)
     with pytest.raises(ValueError, match="backend"):
         TrainTrackBridgeEnv(backend="gpu")
-    with pytest.raises(ValueError, match="render_mode"):
-        TrainTrackBridgeEnv(backend="compiled", render_mode="rgb_array")
+    assert TrainTrackBridgeEnv(backend="compiled", render_mode="rgb_array").backend == "compiled"  # (renders too)
     assert TrainTrackBridgeEnv(render_mode="rgb_array").backend == "exact"   # "auto" renders exactly
 
 

@@ -116,6 +116,7 @@ class EnvCore:
                        cout=z((1, N, Na)), xout=z((1, N, 2, Na)), k_cmd=z((N, t.Nv, n_e)), c_cmd=z((N, t.Nv, n_e)),
                        f_el=z((N, t.Nv, n_e)), bs_s0=t.bump_s0, bs_k=t.bump_k, bs_dp=t.bump_dp)
         self.exact = None
+        self._exact_views = {}  # (profile, speed, solver) per env: exact_view's
         if physics == "exact":
             sc = t.base_scenario
             self.A = Arena(("env", "phys"), dict(env, **vehicle, q=z((1, n)), qd=z((1, n)), qdd=z((1, n)), speed=z(1), x0=z(1),
@@ -242,6 +243,7 @@ class EnvCore:
         state = self.__dict__.copy()  # the arena is rebuilt after unpickling or copying
         state.pop("A", None)
         state["_settings_views"] = None  # (views of the arena)
+        state["_exact_views"] = {}  # (drawing aids, built again on demand)
         state["_arena_values"] = dict(self.A._views) if self.physics == "exact" else self._env_values()
         return state
 
@@ -315,22 +317,50 @@ class EnvCore:
                                                   min(workers, len(profs)))
         return out
 
-    def _reset_exact(self, v, irr, irr_seed):
+    def _exact_solver(self, v, profile):
+        """The exact solver of an episode at speed ``v`` [m/s] over ``profile`` (None: flat), at its start."""
         t = self.task
         scenario = t.base_scenario.replace(speed=v)
+        if t.line is None:
+            return CMSSolver(scenario, profile, t.track_model, t.irr_ramp)
+        return LineSolver(scenario, profile, t.irr_ramp, t.track_model, switch_every=t.n_sub)
+
+    def _reset_exact(self, v, irr, irr_seed):
+        t = self.task
         profile = t.sample_profile(irr, irr_seed, v)
         if profile is not None:
             profile.precompute()
         self.episode_profiles[0] = profile
-        if t.line is None:
-            self.exact = s = CMSSolver(scenario, profile, t.track_model, t.irr_ramp)
-        else:
-            self.exact = s = LineSolver(scenario, profile, t.irr_ramp, t.track_model, switch_every=t.n_sub)
+        self.exact = s = self._exact_solver(v, profile)
+        scenario = s.scenario
         P = self.P
         P.speed[0], P.x0[0], P.t_start[0] = v, scenario.x0, s.t_start
         P.k[0], P.c[0] = s.k, s.c
         self._exact_state()
         T.exact_start(self.u_now, self.obs, t.vehicle_model.n_i, *self.A.packed)
+
+    def exact_view(self, i: int = 0):
+        """An exact solver (:class:`~ttb_env.solver.cms.CMSSolver` or :class:`~ttb_env.solver.line.LineSolver`,
+        analytic shapes) of env ``i``'s episode holding its current state: the fast physics' ``q, q', q''`` [the
+        solver's DOF units], step, configuration of the line, suspension settings and bump-stop forces.  What
+        the renderer draws; built once per episode, nothing of the env's own state is changed.  With the exact
+        physics: the env's own solver."""
+        if self.physics == "exact":
+            return self.exact
+        f, prof, v = self.solver, self.episode_profiles[i], float(self.speed[i])
+        cache = self._exact_views.get(i)
+        if cache is None or cache[0] is not prof or cache[1] != v:
+            cache = self._exact_views[i] = (prof, v, self._exact_solver(v, prof))
+        s = cache[2]
+        if self.task.line is not None:
+            s._use(f.keys[f.cfg[i]])
+        s.set_suspension(k=self.P.k[i].copy(), c=self.P.c[i].copy())
+        s.set_element_forces(self.P.f_el[i].copy())
+        s.q, s.qd, s.qdd = f.q[i].copy(), f.qd[i].copy(), f.qdd[i].copy()
+        s.step_index = int(f.step_index[i])
+        s.t = s.t_start + s.step_index * s.dt
+        s._cache_start = None
+        return s
 
     def _exact_state(self):
         """The exact solver's state, axle state and contact forces into the phys group."""

@@ -16,17 +16,18 @@ LINE_BEHIND, LINE_AHEAD = 40.0, 60.0
 RAIL_Y, DECK_Y = 0.0, -1.2
 
 
-def render_rgb(env, width_px: int = 960, height_px: int = 400) -> np.ndarray:
-    """Draw the current state of ``env``; returns an ``(H, W, 3)`` uint8 array.
+def render_rgb(env, solver=None, width_px: int = 960, height_px: int = 400) -> np.ndarray:
+    """Draw the current state of ``env`` (held by ``solver``, an exact solver of its episode; default
+    ``env.solver``); returns an ``(H, W, 3)`` uint8 array.
 
     Deflections are exaggerated by a power of ten chosen from the largest deflection of the running
     surface in the picture (0.6 m of drawing for it), shown in the legend and the title; over a line the
     decks have their own factor, chosen alike from their deflection (at least the rail's).
     """
+    s = env.solver if solver is None else solver
     line = _line_of(env)
     if line is not None:
-        return _render_line(env, line, width_px, height_px)
-    s = env.solver
+        return _render_line(env, s, line, width_px, height_px)
     sc = env.scenario
     lb, l0 = sc.bridge.lb, sc.track.l0
     x = np.linspace(-l0, lb + l0, 600)
@@ -106,8 +107,7 @@ def line_caption(line, x_first: float) -> str:
     return f"next span {k + 1}/{n} in {p.x_start - x_first:.1f} m (lb = {p.segment.lb:g} m)"
 
 
-def _render_line(env, line, width_px, height_px):
-    s = env.solver
+def _render_line(env, s, line, width_px, height_px):
     sc = env.scenario
     xa = s.axle_positions(s.t)
     x_first, x_last = float(xa.max()), float(xa.min())

@@ -138,8 +138,13 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
     | backend | physics | step cost (default id) |
     |---|---|---|
     | ``"compiled"`` | :class:`~ttb_env.solver.batched.BatchedCMSSolver`: shapes tabulated (quintic Hermite, ~1e-10 relative); the whole control interval in one compiled call | ~0.05 ms |
-    | ``"exact"`` | :class:`~ttb_env.solver.cms.CMSSolver` (analytic shapes), stepped between the compiled stages of the same transition; needed for rendering and for reading ``env.solver`` as a ``CMSSolver`` | ~1 ms |
+    | ``"exact"`` | :class:`~ttb_env.solver.cms.CMSSolver` (analytic shapes), stepped between the compiled stages of the same transition; for reading ``env.solver`` as a ``CMSSolver`` | ~1 ms |
     | ``"auto"`` (default) | ``"compiled"`` unless ``render_mode`` is set, else ``"exact"`` | |
+
+    Both backends render: with ``"compiled"``, each frame is drawn from an exact solver of the episode that
+    is handed the compiled step's state (:meth:`~ttb_env.envs.core.EnvCore.exact_view`), so a rendered run
+    is the same run as an unrendered one (``backend="compiled"`` with ``render_mode``, e.g. to record a
+    trained agent on the dynamics it was trained on).
 
     Both run the one transition of :mod:`ttb_env.envs.transition` (:class:`~ttb_env.envs.core.EnvCore`)
     and differ only by the approximation of the shapes: the same episodes to ~1e-9 relative.
@@ -173,9 +178,6 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
             raise ValueError(f"backend = {backend!r} is invalid: valid values are {list(self.BACKENDS)}")
         if backend == "auto":
             backend = "compiled" if render_mode is None else "exact"
-        elif backend == "compiled" and render_mode is not None:
-            raise ValueError(f"backend = 'compiled' is invalid with render_mode = {render_mode!r}: "
-                             f"rendering needs backend = 'exact'")
         self.backend = backend
         self._core = EnvCore(task, 1, physics="fast" if backend == "compiled" else "exact")
         self._active = np.ones(1, bool)
@@ -244,7 +246,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
             return None
         from .render import render_rgb
 
-        return render_rgb(self)
+        return render_rgb(self, self._core.exact_view(0))
 
     # ---------------------------------------------------------------- helpers
 

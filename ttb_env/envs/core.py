@@ -430,9 +430,10 @@ class EnvCore:
                 "wheel_unloading": 1.0 - E.min_q_ratio, "bump_stop_impacts": E.bump_n.astype(float),
                 "bump_stop_force_peak": E.bump_peak.copy()}
 
-    def settings_info(self):
+    def settings_info(self, i=None):
         """The actual stiffness [N/m] and damping [N s/m] of every controlled element and its bump stop's force [N],
-        each (N, Nv, n_ctrl) (:data:`~ttb_env.envs.observation.SETTING_INFO_KEYS`)."""
+        each (N, Nv, n_ctrl) (:data:`~ttb_env.envs.observation.SETTING_INFO_KEYS`); of env ``i`` alone, each
+        (Nv, n_ctrl), if given."""
         cache = self._settings_views
         if cache is None or cache[0] is not self.A:  # (the arena's k, c, f_el, built again with the arena)
             idx, P = self.task.ctrl_idx, self.P
@@ -440,6 +441,9 @@ class EnvCore:
             sel = slice(int(idx[0]), int(idx[0]) + idx.size) if run else idx  # (a slice: a view, copied below)
             cache = self._settings_views = (self.A, sel, P.k, P.c, P.f_el)
         sel = cache[1]
+        if i is not None:
+            return {"suspension_k": cache[2][i, :, sel].copy(), "suspension_c": cache[3][i, :, sel].copy(),
+                    "bump_stop_force": cache[4][i, :, sel].copy()}
         return {"suspension_k": cache[2][:, :, sel].copy(), "suspension_c": cache[3][:, :, sel].copy(),
                 "bump_stop_force": cache[4][:, :, sel].copy()}
 

@@ -204,7 +204,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         self.n_steps_episode = int(core.n_steps_episode[0])
         self._elapsed = 0
         info = {k: v[0].item() for k, v in core.reset_info().items()}
-        info.update({k: v[0] for k, v in core.settings_info().items()})
+        info.update(core.settings_info(0))
         return core.obs[0].copy(), info
 
     @property
@@ -232,7 +232,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         self._done = done = o[_DONE] > 0.5
         info = dict(zip(INFO_KEYS, _INFO_COLS(o)))
         info["n_clipped"], info["speed"] = int(core.n_clipped[0]), self.speed
-        info.update({k: v[0] for k, v in core.settings_info().items()})
+        info.update(core.settings_info(0))
         if done:
             info.update(zip(FINAL_INFO_KEYS, core.final_info(0)))
         info["clipped"] = int(o[_CLIPPED])

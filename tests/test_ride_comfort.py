@@ -22,6 +22,7 @@ from ttb_env.ride_comfort import (
     ride_weighting_analog,
     ride_weighting_sos,
     wb_magnitude,
+    vertical_comfort,
     wb_weighting,
     weighted_acceleration,
     wheel_unloading,
@@ -398,3 +399,19 @@ _OK = np.ones(600)
 def test_invalid_input_raises_value_error_naming_parameter(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+@pytest.mark.parametrize("seconds, block", [(23.7, 5.0), (1.05, 1.05)])
+def test_vertical_comfort_is_n_mv_vertical_and_the_largest_cc(seconds, block):
+    """One Wb filtering for both (the env's end-of-episode metrics): the numbers of the two functions, exactly."""
+    fs = 200.0
+    t = np.arange(int(seconds * fs)) / fs
+    rng = np.random.default_rng(4)
+    a = np.stack([0.3 * np.sin(2 * np.pi * 1.1 * t) + 0.05 * rng.standard_normal(t.size),
+                  0.1 * np.sin(2 * np.pi * 6.0 * t) * (t > 0.3 * seconds)], axis=1)
+    nmv, cmax = vertical_comfort(a, fs, block=block)
+    np.testing.assert_array_equal(nmv, n_mv_vertical(a, fs, block=block))
+    np.testing.assert_array_equal(cmax, cc(a, fs, "Wb", window=block).max(axis=0))
+    assert nmv[0] > nmv[1] > 0
+    with pytest.raises(ValueError, match="block"):
+        vertical_comfort(a[:10], fs, block=block)

@@ -183,6 +183,7 @@ __all__ = [
     "block_rms",
     "p95",
     "n_mv",
+    "vertical_comfort",
     "n_mv_vertical",
     "cc",
     "cc_times",
@@ -652,11 +653,30 @@ def cc(a, fs, weighting, window=EN12299_BLOCK, step=1.0):
     step = _positive_duration("step", step)
     n_w = _n_samples("window", window, fs)
     _check_length("a", x.shape[0], n_w, fs, window, "one window")
-    y = _weighted(x, fs, weighting)
+    return _cc_of_weighted(_weighted(x, fs, weighting), fs, window, step)
+
+
+def _cc_of_weighted(y, fs, window, step):
+    """:func:`cc` of a weighted record ``y`` (validated, at least one window long)."""
     csum = np.concatenate([np.zeros((1,) + y.shape[1:]), np.cumsum(y**2, axis=0)])
-    ends, n_w = _cc_ends(x.shape[0], fs, window, step)
+    ends, n_w = _cc_ends(y.shape[0], fs, window, step)
     ms = (csum[ends] - csum[ends - n_w]) / n_w
     return np.sqrt(np.maximum(ms, 0.0))
+
+
+def vertical_comfort(a_z, fs, block=EN12299_BLOCK, step=1.0):
+    """:func:`n_mv_vertical` and the largest :func:`cc` (Wb, window ``block``, ``step``) of every channel of
+    ``a_z`` from one Wb filtering (the same numbers; what the environments report at an episode's end).
+
+    Parameters as :func:`n_mv_vertical` (``a_z`` (n_samples, n_channels)).  Returns ``(n_mv_z, cc_z_max)``,
+    each (n_channels,): the comfort index [-] and the largest continuous comfort [m/s^2].
+    """
+    a = _record("a_z", a_z)
+    fs = _positive_fs(fs, FS_MIN)
+    block = _positive_duration("block", block)
+    y = _weighted(a, fs, "Wb")
+    return (6.0 * np.percentile(_block_rms("a_z", y, fs, block), 95.0, axis=0),
+            _cc_of_weighted(y, fs, block, _positive_duration("step", step)).max(axis=0))
 
 
 def en12299_comfort_class(n_mv_value):

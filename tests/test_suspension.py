@@ -252,3 +252,22 @@ def test_bad_suspension_settings_are_refused_by_name():
                      (dict(suspension_hardware=3), "suspension_hardware"), (dict(reward_weighting="Wz"), "reward_weighting")):
         with pytest.raises(ValueError, match=name):
             Task(**kw)
+
+
+def test_settings_info_of_one_env_is_its_row_of_the_batch_for_any_selection():
+    """EnvCore.settings_info(i) is row i of settings_info(), also where the controlled elements are not a run of
+    the vehicle's elements (an index array instead of a slice: the axes stay (Nv, n_ctrl))."""
+    env = _env(actuator="lag")
+    env.reset(seed=2)
+    rng = np.random.default_rng(2)
+    for _ in range(4):
+        env.step(rng.uniform(-1, 1, env.action_space.shape))
+    core = env._core
+    for sel in (None, np.asarray(env.task.ctrl_idx)):  # the slice the env builds, then the index array
+        if sel is not None:
+            core._settings_views = core._settings_views[:1] + (sel,) + core._settings_views[2:]
+        one, all_ = core.settings_info(0), core.settings_info()
+        for key in one:
+            assert one[key].shape == (env.task.Nv, env.task.n_ctrl)
+            np.testing.assert_array_equal(one[key], all_[key][0])
+        assert len({float(x) for x in one["suspension_k"].ravel()}) > 1  # the cars' and elements' settings differ

@@ -505,7 +505,12 @@ def p95(values):
 
 
 def _p95_of(name, a, fs, weighting, block):
-    return np.percentile(_block_rms(name, _weighted(a, fs, weighting), fs, block), 95.0, axis=0)
+    return _p95_of_weighted(name, _weighted(a, fs, weighting), fs, block)
+
+
+def _p95_of_weighted(name, y, fs, block):
+    """95th percentile of the block r.m.s. values of a weighted record ``y`` (validated)."""
+    return np.percentile(_block_rms(name, y, fs, block), 95.0, axis=0)
 
 
 def n_mv_vertical(a_z, fs, block=EN12299_BLOCK):
@@ -675,7 +680,7 @@ def vertical_comfort(a_z, fs, block=EN12299_BLOCK, step=1.0):
     fs = _positive_fs(fs, FS_MIN)
     block = _positive_duration("block", block)
     y = _weighted(a, fs, "Wb")
-    return (6.0 * np.percentile(_block_rms("a_z", y, fs, block), 95.0, axis=0),
+    return (6.0 * _p95_of_weighted("a_z", y, fs, block),
             _cc_of_weighted(y, fs, block, _positive_duration("step", step)).max(axis=0))
 
 

@@ -26,8 +26,8 @@ from ..solver.batched_line import BatchedLineSolver
 from ..solver.cms import CMSSolver
 from ..solver.line import LineSolver
 from . import transition as T
-from .observation import (A_SCALE, INFO_KEYS, LINE_SCALE, PREVIEW_SCALE, RATE_SCALE, SPEED_SCALE, VEL_HP_HZ,
-                          VEL_SCALE)
+from .observation import (A_SCALE, INFO_KEYS, LINE_SCALE, PREVIEW_SCALE, RATE_SCALE, SETTING_INFO_KEYS, SPEED_SCALE,
+                          VEL_HP_HZ, VEL_SCALE)
 from .schema import CFG, ENV_F, ENV_I, ENV_S, OUT, Arena, O
 
 #: the env group's field names (the core owns these; the others are the solver's)
@@ -441,11 +441,9 @@ class EnvCore:
             sel = slice(int(idx[0]), int(idx[0]) + idx.size) if run else idx  # (a slice: a view, copied below)
             cache = self._settings_views = (self.A, sel, P.k, P.c, P.f_el)
         sel = cache[1]
-        if i is not None:
-            return {"suspension_k": cache[2][i, :, sel].copy(), "suspension_c": cache[3][i, :, sel].copy(),
-                    "bump_stop_force": cache[4][i, :, sel].copy()}
-        return {"suspension_k": cache[2][:, :, sel].copy(), "suspension_c": cache[3][:, :, sel].copy(),
-                "bump_stop_force": cache[4][:, :, sel].copy()}
+        arrays = cache[2:] if i is None else tuple(a[i] for a in cache[2:])
+        # (one index along the last axis: an index array keeps the axes in order, (..., Nv, n_ctrl))
+        return {key: a[..., sel].copy() for key, a in zip(SETTING_INFO_KEYS, arrays)}
 
     def step_info(self, out):
         """The info arrays (N,) after a step, from the transition's ``out``."""

@@ -448,20 +448,25 @@ def test_compiled_episode_start_equals_the_solver_reset():
     assert core.E.elapsed[1] == 5 and core.E.rec_i[1] == 26  # the other sub-env untouched
 
 
-def test_compiled_en1990_filter_peak_equals_sosfilt():
-    """``comfort._nb_sos_absmax`` (the end-of-episode EN 1990 deck filter) gives ``max |sosfilt(sos, x)|``
-    over all columns, for Butterworth low-passes of several orders and cut-offs and random records."""
+def test_compiled_sos_filter_equals_sosfilt():
+    """``comfort._nb_sosfilt`` (the Wb weighting of ``ride_comfort``) gives ``sosfilt(sos, x, axis=0)`` and
+    ``_nb_sos_absmax`` (the end-of-episode EN 1990 deck filter) its ``max |y|`` over all columns, for Butterworth
+    low-passes of several orders and cut-offs, the Wb design and random records."""
     from scipy.signal import butter, sosfilt
 
-    from ttb_env.comfort import _nb_sos_absmax
+    from ttb_env.comfort import _nb_sos_absmax, _nb_sosfilt
+    from ttb_env.ride_comfort import ride_weighting_sos
 
     rng = np.random.default_rng(5)
-    for order, fc in ((2, 20.0), (4, 30.0), (6, 80.0)):
-        sos = butter(order, fc, fs=500.0, output="sos")
+    designs = [butter(order, fc, fs=500.0, output="sos") for order, fc in ((2, 20.0), (4, 30.0), (6, 80.0))]
+    for sos in designs + [ride_weighting_sos(500.0, "Wb")]:
         for n, m in ((8, 1), (300, 3), (1001, 2)):
             x = rng.standard_normal((n, m)) * rng.uniform(0.01, 10.0)
-            ref = float(np.abs(sosfilt(sos, x, axis=0)).max())
-            assert abs(_nb_sos_absmax(sos, x) - ref) <= 1e-14 * ref
+            ref = sosfilt(sos, x, axis=0)
+            peak = float(np.abs(ref).max())
+            assert np.abs(_nb_sosfilt(sos, x) - ref).max() <= 1e-14 * peak
+            assert abs(_nb_sos_absmax(sos, x) - peak) <= 1e-14 * peak
+    assert _nb_sos_absmax(designs[0], np.zeros((0, 2))) == 0.0
 
 
 def test_arena_views_and_rebound_references():

@@ -690,13 +690,13 @@ def en1990_comfort_level(peak_body_acc):
 
 
 @jit(contract=False)
-def _nb_sos_absmax(sos, x):
-    """``max |y|`` of ``y = scipy.signal.sosfilt(sos, x, axis=0)`` (zero initial state): the cascade of
-    second-order sections (``a0 = 1``) in direct form II transposed over each column of ``x`` (n, m), with
-    scipy's operations in scipy's order and no fused multiply-adds (the same numbers as ``sosfilt``)."""
+def _nb_sosfilt(sos, x):
+    """``y = scipy.signal.sosfilt(sos, x, axis=0)`` (zero initial state) of ``x`` (n, m): the cascade of
+    second-order sections (``a0 = 1``) in direct form II transposed over each column, with scipy's
+    operations in scipy's order and no fused multiply-adds (the same numbers as ``sosfilt`` to round-off)."""
     n_sec = sos.shape[0]
     z = np.zeros((n_sec, 2))
-    peak = 0.0
+    y = np.empty(x.shape)
     for col in range(x.shape[1]):
         z[:, :] = 0.0
         for i in range(x.shape[0]):
@@ -706,6 +706,12 @@ def _nb_sos_absmax(sos, x):
                 z[s, 0] = sos[s, 1] * xc - sos[s, 4] * xn + z[s, 1]
                 z[s, 1] = sos[s, 2] * xc - sos[s, 5] * xn
                 xc = xn
-            if abs(xc) > peak:
-                peak = abs(xc)
-    return peak
+            y[i, col] = xc
+    return y
+
+
+@jit(contract=False)
+def _nb_sos_absmax(sos, x):
+    """``max |y|`` of ``y = scipy.signal.sosfilt(sos, x, axis=0)`` (:func:`_nb_sosfilt`), 0 for an empty ``x``."""
+    y = _nb_sosfilt(sos, x)
+    return np.abs(y).max() if y.size else 0.0

@@ -163,6 +163,7 @@ from .comfort import (
     _df2t_step_matrix,
     _finite_array,
     _magnitude_matched,
+    _nb_sosfilt,
     _positive_fs,
     _real_scalar,
     _weighting_name as _iso_weighting_name,
@@ -408,7 +409,8 @@ def weighted_acceleration(a, fs, weighting="Wb"):
 def _weighted(x, fs, weighting):
     name = _weighting_name(weighting)
     fs = _positive_fs(fs, FS_MIN)
-    return _sps.sosfilt(np.array(_design(fs, name)), x, axis=0)  # sosfilt needs it writable
+    y = _nb_sosfilt(_design(fs, name), np.ascontiguousarray(x, float).reshape(x.shape[0], -1))
+    return y.reshape(x.shape)
 
 
 class RideWeightingFilter(WeightingFilter):
@@ -500,8 +502,21 @@ def p95(values):
         ``j = floor(h)`` (:func:`numpy.percentile`, method "linear"); same unit as ``values``.
     """
     v = _record("values", values)
-    out = np.percentile(v, 95.0, axis=0)
+    out = _p95(v)
     return float(out) if v.ndim == 1 else out
+
+
+def _p95(v):
+    """:func:`numpy.percentile` ``(v, 95, axis=0)``, method "linear", of finite ``v`` (n, ...) with n >= 1, in
+    numpy's operations and order (the same numbers, without its ~80 us of overhead on a few values)."""
+    s, n, q = np.sort(v, axis=0), v.shape[0], 95.0 / 100.0
+    h = (n - 1) * q  # numpy's virtual index of "linear"
+    if h >= n - 1:
+        return s[n - 1]
+    j = int(math.floor(h))
+    t = h - j
+    a, b = s[j], s[j + 1]
+    return b - (b - a) * (1.0 - t) if t >= 0.5 else a + (b - a) * t
 
 
 def _p95_of(name, a, fs, weighting, block):
@@ -510,7 +525,7 @@ def _p95_of(name, a, fs, weighting, block):
 
 def _p95_of_weighted(name, y, fs, block):
     """95th percentile of the block r.m.s. values of a weighted record ``y`` (validated)."""
-    return np.percentile(_block_rms(name, y, fs, block), 95.0, axis=0)
+    return _p95(_block_rms(name, y, fs, block))
 
 
 def n_mv_vertical(a_z, fs, block=EN12299_BLOCK):

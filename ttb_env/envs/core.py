@@ -439,9 +439,14 @@ class EnvCore:
             idx, P = self.task.ctrl_idx, self.P
             run = idx.size > 0 and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size))
             sel = slice(int(idx[0]), int(idx[0]) + idx.size) if run else idx  # (a slice: a view, copied below)
-            cache = self._settings_views = (self.A, sel, P.k, P.c, P.f_el)
-        sel = cache[1]
-        arrays = cache[2:] if i is None else tuple(a[i] for a in cache[2:])
+            cache = self._settings_views = (self.A, sel, (P.k, P.c, P.f_el), {})
+        _, sel, arrays, rows = cache
+        if i is not None and isinstance(sel, slice):  # one env's views, made once (~3 us of every step)
+            views = rows.get(i)
+            if views is None:
+                views = rows[i] = tuple(a[i, :, sel] for a in arrays)
+            return dict(zip(SETTING_INFO_KEYS, (views[0].copy(), views[1].copy(), views[2].copy())))
+        arrays = arrays if i is None else tuple(a[i] for a in arrays)
         # (one index along the last axis: an index array keeps the axes in order, (..., Nv, n_ctrl))
         return {key: a[..., sel].copy() for key, a in zip(SETTING_INFO_KEYS, arrays)}
 

@@ -57,11 +57,12 @@ CFG = ("k_lo", "k_hi", "c_lo", "c_hi", "stroke_limit", "a_ref", "w_pitch", "w_st
        "disp_row0", "disp_stride", "actuator_lag", "tau_k", "tau_c", "rate_k", "rate_c", "bump_stops", "preview", "PREVIEW_SCALE")
 
 #: columns of the env group's ``out`` (N, len(OUT)): the step's reward terms and flags, then the running
-#: metrics of the env's ``info`` (worst car), time [s], this step's clipped count, a non-finite command
+#: metrics of the env's ``info`` (worst car), time [s], this step's clipped count, a non-finite command, the
+#: wheel unloading and bump-stop metrics, the episode's clipped count
 OUT = ("reward", "reward_acc", "reward_stroke", "reward_effort", "reward_safety", "safety_violation", "lift_off",
        "over_stroke", "done", "body_acc_rms", "body_acc_peak", "a_w", "bridge_acc_peak", "bridge_disp_peak",
        "min_contact_force", "max_stroke", "control_effort", "t", "clipped", "bad_action", "wheel_unloading",
-       "bump_stop_impacts", "bump_stop_force_peak")
+       "bump_stop_impacts", "bump_stop_force_peak", "n_clipped")
 
 
 GROUPS = {"env": (ENV_F, ENV_I, ENV_S), "phys": (PHYS_F, PHYS_I, PHYS_S), "fast": (FAST_F, FAST_I, FAST_S)}

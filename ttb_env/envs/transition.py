@@ -529,6 +529,7 @@ def _finish(e, safe, clipped, ua, n_i, u_now, obs, A, ms, stroke, rate, vv, vd):
     out[e, O.wheel_unloading] = 1.0 - _v1(A, EF.min_q_ratio)[e]
     out[e, O.bump_stop_impacts] = _i1(A, EI.bump_n)[e]
     out[e, O.bump_stop_force_peak] = _v1(A, EF.bump_peak)[e]
+    out[e, O.n_clipped] = _i1(A, EI.n_clipped)[e]
     if not safe:
         for i in range(obs.shape[1]):
             obs[e, i] = 0.0

@@ -15,7 +15,8 @@ from .task import Task
 
 #: columns of the transition's ``out`` read by a step (plain ints: an Enum look-up costs ~0.1 us)
 _INFO_COLS = operator.itemgetter(*[int(O[k]) if k in O.__members__ else 0 for k in INFO_KEYS])
-_BAD, _DONE, _REWARD, _CLIPPED = int(O.bad_action), int(O.done), int(O.reward), int(O.clipped)
+_BAD, _DONE, _REWARD, _CLIPPED, _N_CLIPPED = (int(O[k]) for k in ("bad_action", "done", "reward", "clipped",
+                                                                    "n_clipped"))
 _VIOLATION, _LIFT_OFF, _OVER = int(O.safety_violation), int(O.lift_off), int(O.over_stroke)
 
 #: attributes of the task that the env exposes as its own (read-only by convention)
@@ -231,7 +232,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         self._elapsed += 1
         self._done = done = o[_DONE] > 0.5
         info = dict(zip(INFO_KEYS, _INFO_COLS(o)))
-        info["n_clipped"], info["speed"] = int(core.n_clipped[0]), self.speed
+        info["n_clipped"], info["speed"] = int(o[_N_CLIPPED]), self.speed
         info.update(core.settings_info(0))
         if done:
             info.update(zip(FINAL_INFO_KEYS, core.final_info(0)))

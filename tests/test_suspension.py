@@ -254,20 +254,24 @@ def test_bad_suspension_settings_are_refused_by_name():
             Task(**kw)
 
 
-def test_settings_info_of_one_env_is_its_row_of_the_batch_for_any_selection():
-    """EnvCore.settings_info(i) is row i of settings_info(), also where the controlled elements are not a run of
-    the vehicle's elements (an index array instead of a slice: the axes stay (Nv, n_ctrl))."""
-    env = _env(actuator="lag")
-    env.reset(seed=2)
+def test_settings_info_is_the_actual_settings_of_the_controlled_elements():
+    """The settings in ``info`` (the transition's report ``sinfo``) are the actual ``k, c`` and bump-stop forces
+    of the controlled elements, as the physics holds them after the step (with actuator lags, mid-way to the
+    commands), for one env and as row ``i`` of all; and after a reset those of the reset."""
+    env = _env(actuator="lag", bump_stops=True)
     rng = np.random.default_rng(2)
-    for _ in range(4):
-        env.step(rng.uniform(-1, 1, env.action_space.shape))
-    core = env._core
-    for sel in (None, np.asarray(env.task.ctrl_idx)):  # the slice the env builds, then the index array
-        if sel is not None:
-            core._settings_views = core._settings_views[:1] + (sel,) + core._settings_views[2:]
+    core, idx = env._core, np.asarray(env.task.ctrl_idx)
+    _, info = env.reset(seed=2)
+    for n in range(5):
+        if n:
+            _, _, _, _, info = env.step(rng.uniform(-1, 1, env.action_space.shape))
         one, all_ = core.settings_info(0), core.settings_info()
-        for key in one:
+        for key, a in zip(("suspension_k", "suspension_c", "bump_stop_force"), (core.P.k, core.P.c, core.P.f_el)):
             assert one[key].shape == (env.task.Nv, env.task.n_ctrl)
-            np.testing.assert_array_equal(one[key], all_[key][0])
-        assert len({float(x) for x in one["suspension_k"].ravel()}) > 1  # the cars' and elements' settings differ
+            np.testing.assert_array_equal(info[key], a[0][:, idx])
+            np.testing.assert_array_equal(one[key], a[0][:, idx])
+            np.testing.assert_array_equal(all_[key][0], a[0][:, idx])
+    assert len({float(x) for x in one["suspension_k"].ravel()}) > 1  # the cars' and elements' settings differ
+    assert not np.array_equal(one["suspension_k"], np.tile(env.vehicle_model.k0[idx], (env.task.Nv, 1)))
+
+

@@ -33,8 +33,8 @@ from .schema import CFG, ENV_F, ENV_I, ENV_S, OUT, Arena, O
 #: the env group's field names (the core owns these; the others are the solver's)
 _ENV_NAMES = ENV_F + ENV_I + ENV_S
 
-#: the info keys that are columns of the transition's ``out``
-_OUT_INFO = tuple(k for k in INFO_KEYS if k in OUT)
+_SK, _SC, _SF = SETTING_INFO_KEYS
+
 
 
 def num_threads() -> int:
@@ -76,7 +76,7 @@ class EnvCore:
         self.speed = np.zeros(N)
         self.n_steps_episode = np.zeros(N, np.int64)
         self.episode_profiles = [None] * N
-        self._settings_views = None
+        self._sinfo = (None, None)  # (arena, its sinfo): settings_info's
         filt = comfort.WeightingFilter(t.fs, "Wk")
         self.sos = np.ascontiguousarray(filt.sos)
         # the reward's own filter when it is not Wk (EN 12299 Wb); else an unused cascade
@@ -110,7 +110,8 @@ class EnvCore:
                    q0=np.tile(t.q0, t.Nv), min_q_ratio=z(N), bump_peak=z(N), bump_on=z((N, t.Nv * n_e), np.int64),
                    bump_n=z(N, np.int64), pv_buf=z((N, self._preview_samples(t.speed_range[0]))),
                    pv_D=t.preview_D if t.preview_k else z(1), pv_x=t.preview_x if t.preview_k else z(1),
-                   pv_n=z(N, np.int64), pv_dof=np.array([t.preview_dof], np.int64))
+                   pv_n=z(N, np.int64), pv_dof=np.array([t.preview_dof], np.int64),
+                   sinfo=z((N, len(SETTING_INFO_KEYS), t.Nv, len(t.ctrl_idx))))
         self._env = env
         vehicle = dict(k0=vm.k0, c0=vm.c0, B=np.ascontiguousarray(vm.B, float), delta_s=vm.delta_s,
                        cout=z((1, N, Na)), xout=z((1, N, 2, Na)), k_cmd=z((N, t.Nv, n_e)), c_cmd=z((N, t.Nv, n_e)),
@@ -242,8 +243,8 @@ class EnvCore:
     def __getstate__(self):
         state = self.__dict__.copy()  # the arena is rebuilt after unpickling or copying
         state.pop("A", None)
-        state["_settings_views"] = None  # (views of the arena)
         state["_exact_views"] = {}  # (drawing aids, built again on demand)
+        state["_sinfo"] = (None, None)  # (a view of the arena)
         state["_arena_values"] = dict(self.A._views) if self.physics == "exact" else self._env_values()
         return state
 
@@ -432,30 +433,22 @@ class EnvCore:
 
     def settings_info(self, i=None):
         """The actual stiffness [N/m] and damping [N s/m] of every controlled element and its bump stop's force [N],
-        each (N, Nv, n_ctrl) (:data:`~ttb_env.envs.observation.SETTING_INFO_KEYS`); of env ``i`` alone, each
-        (Nv, n_ctrl), if given."""
-        cache = self._settings_views
-        if cache is None or cache[0] is not self.A:  # (the arena's k, c, f_el, built again with the arena)
-            idx, P = self.task.ctrl_idx, self.P
-            run = idx.size > 0 and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size))
-            sel = slice(int(idx[0]), int(idx[0]) + idx.size) if run else idx  # (a slice: a view, copied below)
-            cache = self._settings_views = (self.A, sel, (P.k, P.c, P.f_el), {})
-        _, sel, arrays, rows = cache
-        if i is not None and isinstance(sel, slice):  # one env's views, made once (~3 us of every step)
-            views = rows.get(i)
-            if views is None:
-                views = rows[i] = tuple(a[i, :, sel] for a in arrays)
-            return dict(zip(SETTING_INFO_KEYS, (views[0].copy(), views[1].copy(), views[2].copy())))
-        arrays = arrays if i is None else tuple(a[i] for a in arrays)
-        # (one index along the last axis: an index array keeps the axes in order, (..., Nv, n_ctrl))
-        return {key: a[..., sel].copy() for key, a in zip(SETTING_INFO_KEYS, arrays)}
+        each (N, Nv, n_ctrl) (:data:`~ttb_env.envs.observation.SETTING_INFO_KEYS`), as the transition reported them
+        at the end of the last interval (``sinfo``); of env ``i`` alone, each (Nv, n_ctrl), if given."""
+        c = self._sinfo
+        if c[0] is not self.A:  # (the arena's view, looked up again when the arena is built again)
+            c = self._sinfo = (self.A, self.A.sinfo)
+        S = c[1]
+        if i is None:
+            return {key: S[:, j].copy() for j, key in enumerate(SETTING_INFO_KEYS)}
+        s = S[i].copy()  # (one copy, the three arrays its rows)
+        return {_SK: s[0], _SC: s[1], _SF: s[2]}
 
     def step_info(self, out):
         """The info arrays (N,) after a step, from the transition's ``out``."""
-        info = {k: out[:, O[k]].copy() for k in _OUT_INFO}
-        info["n_clipped"] = self.E.n_clipped.copy()
-        info["speed"] = self.speed.copy()
-        return {k: info[k] for k in INFO_KEYS}
+        info = {k: out[:, j].copy() for j, k in enumerate(INFO_KEYS)}  # (out's first columns)
+        info["n_clipped"] = self.E.n_clipped.copy()  # (as integers)
+        return info
 
     def final_info(self, i):
         """``(sperling_wz, bridge_acc_peak_en1990, nmv_z, cc_z_max, en1990_level)`` of env ``i``'s episode, from

@@ -8,8 +8,9 @@ arrays, each packed into one float64 and one int64 buffer plus a vector of scala
 group    what                                                               owned by
 ======== ================================================================== =================
 ``ENV``  the env's own state: filter, velocity estimates, sums, peaks,      the core
-         records, counters, outputs, configuration, its scratch, the reward's
-         own filter (``Wb``), wheel loads, bump-stop contacts
+         records, counters, outputs (``out``; the reported settings
+         ``sinfo``), configuration, its scratch, the reward's own filter
+         (``Wb``), wheel loads, bump-stop contacts
 ``PHYS`` what the bookkeeping reads from the physics and the actuation      the solver (fast
          writes: state ``q, q', q''``, time, axle state and contact forces, physics) or the
          suspension settings ``k, c``, their targets, the bump-stop forces  core (exact)
@@ -33,10 +34,11 @@ from enum import IntEnum
 import numpy as np
 
 from ..jit import numba  # noqa: F401  (a kernel file: its constants are compiled into the kernels)
+from .observation import INFO_KEYS
 
 ENV_F = ("cfg", "rows_b", "sos", "fz", "v_est", "sum_az2", "sum_aw2", "peak_az", "bridge_acc_peak",
          "bridge_disp_peak", "min_contact", "max_stroke", "effort_sum", "rec_az", "rec_deck", "out", "scratch",
-         "span_x", "sos_r", "fz_r", "q0", "min_q_ratio", "bump_peak", "pv_buf", "pv_D", "pv_x")
+         "span_x", "sos_r", "fz_r", "q0", "min_q_ratio", "bump_peak", "pv_buf", "pv_D", "pv_x", "sinfo")
 ENV_I = ("ctrl_idx", "iz", "ip", "elapsed", "n_clipped", "rec_i", "n_tot", "bump_on", "bump_n", "pv_n", "pv_dof")
 ENV_S = ("n_sub",)
 PHYS_F = ("q", "qd", "qdd", "speed", "x0", "t_start", "d", "cout", "xout", "k", "c", "k0", "c0", "B", "delta_s",
@@ -56,13 +58,10 @@ CFG = ("k_lo", "k_hi", "c_lo", "c_hi", "stroke_limit", "a_ref", "w_pitch", "w_st
        "full_state", "vel_hp_c", "A_SCALE", "RATE_SCALE", "SPEED_SCALE", "VEL_SCALE", "line_info", "LINE_SCALE",
        "disp_row0", "disp_stride", "actuator_lag", "tau_k", "tau_c", "rate_k", "rate_c", "bump_stops", "preview", "PREVIEW_SCALE")
 
-#: columns of the env group's ``out`` (N, len(OUT)): the step's reward terms and flags, then the running
-#: metrics of the env's ``info`` (worst car), time [s], this step's clipped count, a non-finite command, the
-#: wheel unloading and bump-stop metrics, the episode's clipped count
-OUT = ("reward", "reward_acc", "reward_stroke", "reward_effort", "reward_safety", "safety_violation", "lift_off",
-       "over_stroke", "done", "body_acc_rms", "body_acc_peak", "a_w", "bridge_acc_peak", "bridge_disp_peak",
-       "min_contact_force", "max_stroke", "control_effort", "t", "clipped", "bad_action", "wheel_unloading",
-       "bump_stop_impacts", "bump_stop_force_peak", "n_clipped")
+#: columns of the env group's ``out`` (N, len(OUT)): the values of the step's ``info`` in the order of
+#: :data:`~ttb_env.envs.observation.INFO_KEYS` (an env's info is ``zip(INFO_KEYS, out[e])``), then the step's
+#: reward, its flags, its clipped count and whether a command was not finite
+OUT = INFO_KEYS + ("reward", "safety_violation", "lift_off", "over_stroke", "done", "clipped", "bad_action")
 
 
 GROUPS = {"env": (ENV_F, ENV_I, ENV_S), "phys": (PHYS_F, PHYS_I, PHYS_S), "fast": (FAST_F, FAST_I, FAST_S)}

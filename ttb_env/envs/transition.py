@@ -229,6 +229,20 @@ def _bump(e, A, n_i, stroke, rate, vv, vd):
     return changed
 
 
+@_jit()
+def _report_settings(e, A):
+    """The actual settings ``k, c`` [N/m, N s/m] and bump-stop forces ``f_el`` [N] of env ``e``'s controlled
+    elements into ``sinfo[e]`` (3, Nv, n_ctrl): what ``info`` reports (``SETTING_INFO_KEYS``)."""
+    sinfo, ctrl_idx = _v4(A, EF.sinfo), _i1(A, EI.ctrl_idx)
+    k, c, f_el = _v3(A, PF.k), _v3(A, PF.c), _v3(A, PF.f_el)
+    for jv in range(k.shape[1]):
+        for ic in range(ctrl_idx.shape[0]):
+            el = ctrl_idx[ic]
+            sinfo[e, 0, jv, ic] = k[e, jv, el]
+            sinfo[e, 1, jv, ic] = c[e, jv, el]
+            sinfo[e, 2, jv, ic] = f_el[e, jv, el]
+
+
 @_jit(inline="always")
 def _setting(A):
     """``(k, c, B, k0, delta_s, f0, f_el)``: what the vehicle blocks and loads are formed from (``_nb_blocks``)."""
@@ -525,11 +539,13 @@ def _finish(e, safe, clipped, ua, n_i, u_now, obs, A, ms, stroke, rate, vv, vd):
     out[e, O.max_stroke] = max_stroke[e]
     out[e, O.control_effort] = effort_sum[e] / max(elapsed[e], 1)
     out[e, O.t] = t
+    out[e, O.speed] = speed[e]
     out[e, O.clipped] = clipped
     out[e, O.wheel_unloading] = 1.0 - _v1(A, EF.min_q_ratio)[e]
     out[e, O.bump_stop_impacts] = _i1(A, EI.bump_n)[e]
     out[e, O.bump_stop_force_peak] = _v1(A, EF.bump_peak)[e]
     out[e, O.n_clipped] = _i1(A, EI.n_clipped)[e]
+    _report_settings(e, A)
     if not safe:
         for i in range(obs.shape[1]):
             obs[e, i] = 0.0
@@ -696,6 +712,7 @@ def _interval_range(e_lo, e_hi, active, act, start, u_now, obs, irract, A, ch):
             _sample(e, A, sig, wsig, ms)
             _strokes(e, A, ni, stroke, rate, vv, vd)
             _observe(e, u_now, obs, A, stroke, rate)
+            _report_settings(e, A)
             continue
         bad, clipped, changed = _actuate(e, act, u_now, A, ua)
         out[e, O.bad_action] = 1.0 if bad else 0.0
@@ -769,6 +786,7 @@ def exact_start(u_now, obs, n_i, F, LF, I, LI, S):
     _sample(0, A, sig, wsig, ms)
     _strokes(0, A, n_i, stroke, rate, vv, vd)
     _observe(0, u_now, obs, A, stroke, rate)
+    _report_settings(0, A)
 
 
 @_jit()

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import operator
-
 import gymnasium as gym
 import numpy as np
 from gymnasium.utils import EzPickle
@@ -13,8 +11,8 @@ from .observation import FINAL_INFO_KEYS, INFO_KEYS
 from .schema import O
 from .task import Task
 
-#: columns of the transition's ``out`` read by a step (plain ints: an Enum look-up costs ~0.1 us)
-_INFO_COLS = operator.itemgetter(*[int(O[k]) if k in O.__members__ else 0 for k in INFO_KEYS])
+#: columns of the transition's ``out`` read by a step (plain ints: an Enum look-up costs ~0.1 us); its first
+#: columns are the values of INFO_KEYS
 _BAD, _DONE, _REWARD, _CLIPPED, _N_CLIPPED = (int(O[k]) for k in ("bad_action", "done", "reward", "clipped",
                                                                     "n_clipped"))
 _VIOLATION, _LIFT_OFF, _OVER = int(O.safety_violation), int(O.lift_off), int(O.over_stroke)
@@ -231,8 +229,8 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
             raise ValueError(f"action = {a!r} is invalid: every command must be finite, in [-1, 1]")
         self._elapsed += 1
         self._done = done = o[_DONE] > 0.5
-        info = dict(zip(INFO_KEYS, _INFO_COLS(o)))
-        info["n_clipped"], info["speed"] = int(o[_N_CLIPPED]), self.speed
+        info = dict(zip(INFO_KEYS, o))  # (zip stops at the last of INFO_KEYS)
+        info["n_clipped"] = int(o[_N_CLIPPED])
         info.update(core.settings_info(0))
         if done:
             info.update(zip(FINAL_INFO_KEYS, core.final_info(0)))

@@ -72,7 +72,7 @@ def _nb_keep(buf):
     return buf.shape[0]
 
 
-@jit()
+@jit(inline="always")
 def _nb_ramp(e, t, t_start, ramp, irract):
     """Fade-in factor ``s = sin^2(pi t' / 2T)`` of env ``e``'s irregularity at time ``t`` [s] and its first two
     time derivatives (zeros without a ramp or an irregularity)."""
@@ -87,7 +87,7 @@ def _nb_ramp(e, t, t_start, ramp, irract):
     return s0, s1, sg
 
 
-@jit()
+@jit(inline="always")
 def _nb_irr_axle(e, ax, x, v, s0, s1, sg, ramp, irr, r, rd, rdd):
     """Irregularity ``r, r', r''`` [m, m/s, m/s^2] of env ``e`` under axle ``ax`` at ``x`` [m] from its spline
     (times the fade-in factor ``s0`` and its rates ``s1``, ``sg`` where ``ramp > 0``), into ``r, rd, rdd``."""
@@ -124,7 +124,7 @@ def _nb_irr_axle(e, ax, x, v, s0, s1, sg, ramp, irr, r, rd, rdd):
         rdd[ax] = 0.0
 
 
-@jit()
+@jit(inline="always")
 def _nb_hermite_at(x, on, l0, lb, hL, hB, nL, nBr, tx, th, wt):
     """Interval ``i`` (returned) of ``x`` [m] in a shape table's grid (``nL`` intervals of ``hL`` on ``[-l0, 0]``,
     ``nBr`` of ``hB`` on ``[0, lb]``, ``nL`` of ``hL`` on ``[lb, lb + l0]``; nodes ``tx``, lengths ``th``) and its
@@ -217,7 +217,7 @@ def _nb_env_step(e, s, work, state, const, table, track, veh, irr, outs):
     _nb_env_solve(e, e, s, work, state, const, track, veh, outs)
 
 
-@jit()
+@jit(inline="always")
 def _nb_env_solve(e, es, s, work, state, const, track, veh, outs):
     """The Newmark step of env ``e`` given its axle rows ``G, G', G'', Z`` and irregularity ``r, r', r''`` in
     ``work`` at the new step (the rest of :func:`_nb_env_step`, shared with the line's step): predictors,

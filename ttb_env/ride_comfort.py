@@ -153,6 +153,8 @@ import math
 import numpy as np
 from scipy import signal as _sps
 
+from .jit import jit
+
 from .comfort import (
     FS_MIN,
     ISO2631_PARAMETERS,
@@ -452,9 +454,39 @@ def _block_rms(name, x, fs, block):
     """r.m.s. of consecutive full blocks of a validated record ``x`` (weighted)."""
     n_b = _n_samples("block", block, fs)
     _check_length(name, x.shape[0], n_b, fs, block, "one block")
-    m = x.shape[0] // n_b
-    blocks = x[: m * n_b].reshape((m, n_b) + x.shape[1:])
-    return np.sqrt(np.mean(blocks**2, axis=1))
+    return _nb_block_rms(x.reshape(x.shape[0], -1), n_b).reshape((x.shape[0] // n_b,) + x.shape[1:])
+
+
+@jit(contract=False)
+def _nb_block_rms(y, n_b):
+    """r.m.s. of the ``n // n_b`` consecutive full blocks of ``n_b`` samples of every column of ``y`` (n, c):
+    (n // n_b, c), each ``sqrt(sum(y^2) / n_b)`` summed in order, without fused multiply-adds."""
+    m = y.shape[0] // n_b
+    out = np.empty((m, y.shape[1]))
+    for col in range(y.shape[1]):
+        for k in range(m):
+            acc = 0.0
+            for i in range(k * n_b, (k + 1) * n_b):
+                acc += y[i, col] * y[i, col]
+            out[k, col] = np.sqrt(acc / n_b)
+    return out
+
+
+@jit(contract=False)
+def _nb_window_rms(y, ends, n_w):
+    """Running r.m.s. of every column of ``y`` (n, c) over the windows of ``n_w`` samples ending (exclusive) at
+    ``ends``: ``sqrt(max(0, (S[end] - S[end - n_w]) / n_w))`` with ``S`` the cumulative sum of ``y^2`` from 0
+    (``numpy.cumsum``'s order, no fused multiply-adds); (len(ends), c)."""
+    n, c = y.shape
+    S = np.zeros(n + 1)
+    out = np.empty((ends.shape[0], c))
+    for col in range(c):
+        for i in range(n):
+            S[i + 1] = S[i] + y[i, col] * y[i, col]
+        for k in range(ends.shape[0]):
+            ms = (S[ends[k]] - S[ends[k] - n_w]) / n_w
+            out[k, col] = np.sqrt(max(ms, 0.0))
+    return out
 
 
 def block_rms(a_w, fs, block=EN12299_BLOCK):
@@ -678,10 +710,8 @@ def cc(a, fs, weighting, window=EN12299_BLOCK, step=1.0):
 
 def _cc_of_weighted(y, fs, window, step):
     """:func:`cc` of a weighted record ``y`` (validated, at least one window long)."""
-    csum = np.concatenate([np.zeros((1,) + y.shape[1:]), np.cumsum(y**2, axis=0)])
     ends, n_w = _cc_ends(y.shape[0], fs, window, step)
-    ms = (csum[ends] - csum[ends - n_w]) / n_w
-    return np.sqrt(np.maximum(ms, 0.0))
+    return _nb_window_rms(y.reshape(y.shape[0], -1), ends, n_w).reshape(ends.shape + y.shape[1:])
 
 
 def vertical_comfort(a_z, fs, block=EN12299_BLOCK, step=1.0):

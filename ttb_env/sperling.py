@@ -46,6 +46,7 @@ import functools
 import numpy as np
 
 from .comfort import _finite_array, _positive_fs, _real_scalar
+from .jit import jit
 
 __all__ = ["sperling_weight_B", "sperling_wz", "sperling_wz_sine", "sperling_F"]
 
@@ -172,13 +173,26 @@ def _sperling_wz_rows(rows, fs, direction, f_lo, f_hi):
     """:func:`sperling_wz` of validated records, one per row of ``rows`` (n_records, n) [m/s^2], finite;
     ``fs`` [Hz], band ``f_lo, f_hi`` [Hz] checked by the caller.  Returns Wz, shape (n_records,)."""
     n = rows.shape[1]
-    X = np.fft.rfft(rows, axis=-1)
-    power = np.abs(X) ** 2 / n**2          # per bin, two-sided
-    power[:, 1:] *= 2.0                     # one-sided ...
-    if n % 2 == 0:
-        power[:, -1] /= 2.0                 # ... except the Nyquist bin
     sel, B2 = _sperling_band(n, fs, direction, f_lo, f_hi)
-    return (2.0e4 * np.sum(power[:, sel] * B2, axis=-1)) ** 0.15
+    return _nb_weighted_power(np.fft.rfft(rows, axis=-1), sel, B2, n) ** 0.15
+
+
+@jit()
+def _nb_weighted_power(X, sel, B2, n):
+    """``2e4 sum_k P_k B2_k`` over the bins ``sel`` of every row of ``X`` (n_records, n // 2 + 1), the ``rfft`` of
+    ``n``-sample records: the one-sided power per bin ``P_k = c_k |X_k|^2 / n^2``, ``c_k = 2`` except for bin 0
+    and (``n`` even) the Nyquist bin (module docstring)."""
+    out = np.empty(X.shape[0])
+    for r in range(X.shape[0]):
+        acc = 0.0
+        for j in range(sel.shape[0]):
+            k = sel[j]
+            p = abs(X[r, k]) ** 2 / (n * n)
+            if k > 0 and not (n % 2 == 0 and k == n // 2):
+                p *= 2.0
+            acc += p * B2[j]
+        out[r] = 2.0e4 * acc
+    return out
 
 
 @functools.lru_cache(maxsize=64)

@@ -435,14 +435,19 @@ class EnvCore:
         """The actual stiffness [N/m] and damping [N s/m] of every controlled element and its bump stop's force [N],
         each (N, Nv, n_ctrl) (:data:`~ttb_env.envs.observation.SETTING_INFO_KEYS`), as the transition reported them
         at the end of the last interval (``sinfo``); of env ``i`` alone, each (Nv, n_ctrl), if given."""
-        c = self._sinfo
-        if c[0] is not self.A:  # (the arena's view, looked up again when the arena is built again)
-            c = self._sinfo = (self.A, self.A.sinfo)
-        S = c[1]
+        S = self.settings_rows()
         if i is None:
             return {key: S[:, j].copy() for j, key in enumerate(SETTING_INFO_KEYS)}
         s = S[i].copy()  # (one copy, the three arrays its rows)
         return {_SK: s[0], _SC: s[1], _SF: s[2]}
+
+    def settings_rows(self):
+        """The transition's report of the settings, (N, 3, Nv, n_ctrl) (:meth:`settings_info`'s values as rows of
+        one array; a view)."""
+        c = self._sinfo
+        if c[0] is not self.A:  # (the arena's view, looked up again when the arena is built again)
+            c = self._sinfo = (self.A, self.A.sinfo)
+        return c[1]
 
     def step_info(self, out):
         """The info arrays (N,) after a step, from the transition's ``out``."""

@@ -7,14 +7,24 @@ import numpy as np
 from gymnasium.utils import EzPickle
 
 from .core import EnvCore
-from .observation import FINAL_INFO_KEYS, INFO_KEYS
+from .observation import FINAL_INFO_KEYS, INFO_KEYS, SETTING_INFO_KEYS
 from .schema import O
 from .task import Task
 
-#: columns of the transition's ``out`` read by a step (plain ints: an Enum look-up costs ~0.1 us); its first
-#: columns are the values of INFO_KEYS
-_BAD, _DONE, _REWARD, _CLIPPED, _N_CLIPPED = (int(O[k]) for k in ("bad_action", "done", "reward", "clipped",
-                                                                    "n_clipped"))
+#: columns of the transition's ``out`` read by a step (plain ints: an Enum look-up costs ~0.1 us)
+_BAD, _DONE, _REWARD, _CLIPPED = (int(O[k]) for k in ("bad_action", "done", "reward", "clipped"))
+
+
+def _info_display(items):
+    """``lambda o, s: {key: expression, ...}`` of ``items`` (pairs of a key and an expression in the row ``o``
+    and the settings ``s``): a dict display, ~1 us faster each step than ``dict(zip(...))`` and updates."""
+    return eval("lambda o, s: {" + ", ".join(f"{k!r}: {x}" for k, x in items) + "}")
+
+
+#: a step's ``info`` before its flags: the values of INFO_KEYS (``out``'s first columns; the clipped count as an
+#: int), then the settings (rows of ``s``, :meth:`EnvCore.settings_rows` of the env)
+_step_info = _info_display([(k, f"int(o[{j}])" if k == "n_clipped" else f"o[{j}]") for j, k in enumerate(INFO_KEYS)]
+                           + [(k, f"s[{j}]") for j, k in enumerate(SETTING_INFO_KEYS)])
 _VIOLATION, _LIFT_OFF, _OVER = int(O.safety_violation), int(O.lift_off), int(O.over_stroke)
 
 #: attributes of the task that the env exposes as its own (read-only by convention)
@@ -229,9 +239,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
             raise ValueError(f"action = {a!r} is invalid: every command must be finite, in [-1, 1]")
         self._elapsed += 1
         self._done = done = o[_DONE] > 0.5
-        info = dict(zip(INFO_KEYS, o))  # (zip stops at the last of INFO_KEYS)
-        info["n_clipped"] = int(o[_N_CLIPPED])
-        info.update(core.settings_info(0))
+        info = _step_info(o, core.settings_rows()[0].copy())
         if done:
             info.update(zip(FINAL_INFO_KEYS, core.final_info(0)))
         info["clipped"] = int(o[_CLIPPED])

@@ -417,19 +417,9 @@ class EnvCore:
     # ---------------------------------------------------------------- metrics
 
     def reset_info(self):
-        """The info arrays (N,) of envs at the start of their episodes (reward terms zero)."""
-        E = self.E
-        n = np.maximum(E.rec_i, 1)[:, None]
-        z = np.zeros(self.N)
-        t = self.P.t_start + self.P.dt * self.P.step_index if self.physics == "exact" else self.solver.t
-        return {"reward_acc": z, "reward_stroke": z.copy(), "reward_effort": z.copy(), "reward_safety": z.copy(),
-                "n_clipped": E.n_clipped.copy(), "t": np.asarray(t, float), "speed": self.speed.copy(),
-                "body_acc_rms": np.sqrt(E.sum_az2 / n).max(axis=1), "body_acc_peak": E.peak_az.max(axis=1),
-                "a_w": np.sqrt(E.sum_aw2 / n).max(axis=1), "bridge_acc_peak": E.bridge_acc_peak.copy(),
-                "bridge_disp_peak": E.bridge_disp_peak.copy(), "min_contact_force": E.min_contact.copy(),
-                "max_stroke": E.max_stroke.copy(), "control_effort": E.effort_sum / np.maximum(E.elapsed, 1),
-                "wheel_unloading": 1.0 - E.min_q_ratio, "bump_stop_impacts": E.bump_n.astype(float),
-                "bump_stop_force_peak": E.bump_peak.copy()}
+        """The info arrays (N,) of envs at the start of their episodes (reward terms zero): the transition's
+        report of the start in ``out`` (:meth:`step_info`)."""
+        return self.step_info(self.A._views["out"])
 
     def settings_info(self, i=None):
         """The actual stiffness [N/m] and damping [N s/m] of every controlled element and its bump stop's force [N],

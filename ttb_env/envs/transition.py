@@ -103,8 +103,8 @@ def fast_scratch_size(Na, nB, n, ni, Nv, n_v):
 @_jit()
 def _zero(e, u_now, A):
     """The env state of ``e`` at the start of an episode: commands, filters, velocity estimates, counters,
-    sums, peaks, bump-stop forces and contacts zero; smallest contact force and wheel-load ratio ``inf``; the
-    settings' targets those of the reset."""
+    sums, peaks, bump-stop forces, contacts and the row ``out[e]`` (reward terms, flags) zero; smallest contact
+    force and wheel-load ratio ``inf``; the settings' targets those of the reset."""
     fz, fz_r, v_est = _v2(A, EF.fz), _v2(A, EF.fz_r), _v2(A, EF.v_est)
     for i in range(u_now.shape[1]):
         u_now[e, i] = 0.0
@@ -136,6 +136,9 @@ def _zero(e, u_now, A):
     _v1(A, EF.min_contact)[e] = np.inf
     for name in (EI.elapsed, EI.n_clipped, EI.rec_i):
         _i1(A, name)[e] = 0
+    out = _v2(A, EF.out)
+    for j in range(out.shape[1]):
+        out[e, j] = 0.0
 
 
 @_jit()
@@ -465,9 +468,8 @@ def _finish(e, safe, clipped, ua, n_i, u_now, obs, A, ms, stroke, rate, vv, vd):
     into ``out[e]`` (:data:`~ttb_env.envs.schema.OUT`), then the observation (zero after a non-finite
     state).  ``safe``: the state stayed finite; ``ms``: the interval's summed squared signals."""
     cfg, ctrl_idx, out = _v1(A, EF.cfg), _i1(A, EI.ctrl_idx), _v2(A, EF.out)
-    sum_az2, sum_aw2, peak_az = _v2(A, EF.sum_az2), _v2(A, EF.sum_aw2), _v2(A, EF.peak_az)
     min_contact, max_stroke, effort_sum = _v1(A, EF.min_contact), _v1(A, EF.max_stroke), _v1(A, EF.effort_sum)
-    elapsed, rec_i = _i1(A, EI.elapsed), _i1(A, EI.rec_i)
+    elapsed = _i1(A, EI.elapsed)
     speed, x0, t_start, d = _v1(A, PF.speed), _v1(A, PF.x0), _v1(A, PF.t_start), _v1(A, PF.d)
     step_index, dt = _i1(A, PI.step_index), A[4][PS.dt]
     n_sub = A[4][ES.n_sub]
@@ -521,12 +523,32 @@ def _finish(e, safe, clipped, ua, n_i, u_now, obs, A, ms, stroke, rate, vv, vd):
     out[e, O.lift_off] = 1.0 if lift_off else 0.0
     out[e, O.over_stroke] = 1.0 if over else 0.0
     out[e, O.done] = 1.0 if (violation or x_last >= cfg[C.x_end_last] - 1e-9) else 0.0
-    # running metrics of the worst car
+    out[e, O.clipped] = clipped
+    _report(e, A)
+    if not safe:
+        for i in range(obs.shape[1]):
+            obs[e, i] = 0.0
+        return
+    _observe(e, u_now, obs, A, stroke, rate)
+
+
+@_jit()
+def _report(e, A):
+    """What every ``info`` of env ``e`` reports (at a step and at a reset): time [s], speed [m/s], clipped count
+    and the running metrics of its episode (worst car) into ``out[e]``, the settings into ``sinfo[e]``
+    (:func:`_report_settings`)."""
+    out, sum_az2, sum_aw2, peak_az = _v2(A, EF.out), _v2(A, EF.sum_az2), _v2(A, EF.sum_aw2), _v2(A, EF.peak_az)
+    min_contact, max_stroke, effort_sum = _v1(A, EF.min_contact), _v1(A, EF.max_stroke), _v1(A, EF.effort_sum)
+    elapsed, rec_i = _i1(A, EI.elapsed), _i1(A, EI.rec_i)
+    speed, t_start, step_index, dt = _v1(A, PF.speed), _v1(A, PF.t_start), _i1(A, PI.step_index), A[4][PS.dt]
+    out[e, O.t] = t_start[e] + dt * step_index[e]
+    out[e, O.speed] = speed[e]
+    out[e, O.n_clipped] = _i1(A, EI.n_clipped)[e]
     nrec = max(rec_i[e], 1)
     w_rms = 0.0
     w_peak = 0.0
     w_aw = 0.0
-    for jv in range(Nv):
+    for jv in range(sum_az2.shape[1]):
         w_rms = max(w_rms, sum_az2[e, jv])
         w_peak = max(w_peak, peak_az[e, jv])
         w_aw = max(w_aw, sum_aw2[e, jv])
@@ -538,19 +560,10 @@ def _finish(e, safe, clipped, ua, n_i, u_now, obs, A, ms, stroke, rate, vv, vd):
     out[e, O.min_contact_force] = min_contact[e]
     out[e, O.max_stroke] = max_stroke[e]
     out[e, O.control_effort] = effort_sum[e] / max(elapsed[e], 1)
-    out[e, O.t] = t
-    out[e, O.speed] = speed[e]
-    out[e, O.clipped] = clipped
     out[e, O.wheel_unloading] = 1.0 - _v1(A, EF.min_q_ratio)[e]
     out[e, O.bump_stop_impacts] = _i1(A, EI.bump_n)[e]
     out[e, O.bump_stop_force_peak] = _v1(A, EF.bump_peak)[e]
-    out[e, O.n_clipped] = _i1(A, EI.n_clipped)[e]
     _report_settings(e, A)
-    if not safe:
-        for i in range(obs.shape[1]):
-            obs[e, i] = 0.0
-        return
-    _observe(e, u_now, obs, A, stroke, rate)
 
 
 # --------------------------------------------------------------------------- the fast physics' stages
@@ -712,7 +725,7 @@ def _interval_range(e_lo, e_hi, active, act, start, u_now, obs, irract, A, ch):
             _sample(e, A, sig, wsig, ms)
             _strokes(e, A, ni, stroke, rate, vv, vd)
             _observe(e, u_now, obs, A, stroke, rate)
-            _report_settings(e, A)
+            _report(e, A)
             continue
         bad, clipped, changed = _actuate(e, act, u_now, A, ua)
         out[e, O.bad_action] = 1.0 if bad else 0.0
@@ -786,7 +799,7 @@ def exact_start(u_now, obs, n_i, F, LF, I, LI, S):
     _sample(0, A, sig, wsig, ms)
     _strokes(0, A, n_i, stroke, rate, vv, vd)
     _observe(0, u_now, obs, A, stroke, rate)
-    _report_settings(0, A)
+    _report(0, A)
 
 
 @_jit()

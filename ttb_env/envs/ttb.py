@@ -212,9 +212,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         self.distance = self.task.distance
         self.n_steps_episode = int(core.n_steps_episode[0])
         self._elapsed = 0
-        info = {k: v[0].item() for k, v in core.reset_info().items()}
-        info.update(core.settings_info(0))
-        return core.obs[0].copy(), info
+        return core.obs[0].copy(), _step_info(core.A.out[0].tolist(), core.settings_rows()[0].copy())
 
     @property
     def scenario(self):

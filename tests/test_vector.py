@@ -471,21 +471,18 @@ def test_compiled_sos_filter_equals_sosfilt():
 
 def test_arena_views_and_rebound_references():
     """``schema.Arena`` copies every field into its group's buffers (aligned, the layout in ``packed``), rebinds
-    referenced attributes to their views (several keys or one per owner, dict items through the core's
-    ``_Item``), and ``valid`` notices when any reference is no longer its view; bad fields are refused."""
+    referenced attributes to their views (several keys or one per owner, a dict's items), and ``valid`` notices when any reference is no longer its view; bad fields are refused."""
     from types import SimpleNamespace
 
-    from ttb_env.envs.core import _Item
     from ttb_env.envs.schema import ENV_F, ENV_I, ENV_S, PF, PHYS_F, PHYS_I, PHYS_S, PI, PS, Arena
 
     def spec():
         obj = SimpleNamespace(q=np.ones((2, 3)), qd=np.zeros((2, 3)))
         blk = {"k": np.full((2, 1, 4), 2.0), "c": np.full((2, 1, 4), 3.0)}
         other = SimpleNamespace(step_index=np.arange(2))
-        item = _Item(blk)
         vals = {n: np.zeros(2) for n in ENV_F + PHYS_F} | {n: np.zeros(2, np.int64) for n in ENV_I + PHYS_I}
         vals |= {n: 0.5 for n in ENV_S + PHYS_S}
-        vals |= {"q": (obj, "q"), "qd": (obj, "qd"), "k": (item, "k"), "c": (item, "c"),
+        vals |= {"q": (obj, "q"), "qd": (obj, "qd"), "k": (blk, "k"), "c": (blk, "c"),
                  "step_index": (other, "step_index"), "cout": np.arange(6.0).reshape(1, 2, 3)}
         return vals, obj, blk, other
 

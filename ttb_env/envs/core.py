@@ -215,7 +215,7 @@ class EnvCore:
                     ramp=s.ramp, wlo=s.window[0], whi=s.window[1], **kinds,
                     smm=(s, "start_maps_mat"), smv=(s, "start_maps_vec"), pending=(s, "start_pending"),
                     irrC=(irr, "C"), irrxb=(irr, "xb"), irrn=(irr, "n_int"), irrx0=(irr, "x_first"),
-                    irrh=(irr, "step"), **{n: (_Item(blk), n) for n in
+                    irrh=(irr, "step"), **{n: (blk, n) for n in
                                            ("Kii", "Kia", "Kaa", "Cii", "Cia", "Caa", "fi0", "fa0", "Aii_inv", "R",
                                             "RAi", "Wg", "Wgd")})
         return phys, fast
@@ -487,18 +487,3 @@ class EnvCore:
         t_start = self.P.t_start[i] if self.physics == "exact" else self.solver.t_start[i]
         return t_start + self.task.base_scenario.solver.dt * np.arange(n), E.rec_az[i, :n].copy()
 
-
-class _Item:
-    """Attribute access to a dict's items (the batched solver keeps its vehicle blocks in a dict)."""
-
-    def __init__(self, d):
-        self.__dict__["_d"] = d
-
-    def __getattr__(self, name):
-        try:
-            return self.__dict__["_d"][name]
-        except KeyError:
-            raise AttributeError(name) from None
-
-    def __setattr__(self, name, value):
-        self.__dict__["_d"][name] = value

@@ -90,8 +90,8 @@ class Arena:
     and their scalars.
 
     ``values``: ``{name: value}`` for every field of the groups; a value is the array (or scalar)
-    itself, or a reference ``(owner, attribute)`` to an array that other code also reads and writes
-    (e.g. the batched solver's state): packing copies each array into the buffer and rebinds a
+    itself, or a reference ``(owner, attribute)`` (``(dict, key)``: its item) to an array that other code also
+    reads and writes (e.g. the batched solver's state): packing copies each array into the buffer and rebinds a
     referenced attribute to its view, so that both sides see one memory.  Fields are read by name
     (``arena.q``: the view); :meth:`valid` says whether every reference still is its view (a reset
     may rebind one, e.g. grow a table; then pack again).  ``packed`` is what compiled code takes:
@@ -143,13 +143,14 @@ class Arena:
 
     def valid(self) -> bool:
         """Whether every referenced attribute still is its view."""
-        if self._checks is None:  # one attrgetter per owner: the look-ups in C (~1 us, not ~13)
+        if self._checks is None:  # one attrgetter (itemgetter of a dict) per owner: the look-ups in C
             groups = {}
             for owner, key, view in self._refs:
                 groups.setdefault(id(owner), (owner, [], []))
                 groups[id(owner)][1].append(key)
                 groups[id(owner)][2].append(view)
-            self._checks = [(owner, operator.attrgetter(*keys), len(keys) == 1, views)
+            getter = lambda o: operator.itemgetter if isinstance(o, dict) else operator.attrgetter  # noqa: E731
+            self._checks = [(owner, getter(owner)(*keys), len(keys) == 1, views)
                             for owner, keys, views in groups.values()]
         for owner, get, single, views in self._checks:
             got = get(owner)
@@ -163,8 +164,16 @@ def _is_ref(value):
 
 
 def _get(value):
-    return getattr(*value) if _is_ref(value) else value
+    """The value of a field: itself, or the array a reference ``(owner, key)`` names (an attribute; a dict's item)."""
+    if not _is_ref(value):
+        return value
+    owner, key = value
+    return owner[key] if isinstance(owner, dict) else getattr(owner, key)
 
 
 def _set(ref, value):
-    setattr(ref[0], ref[1], value)
+    owner, key = ref
+    if isinstance(owner, dict):
+        owner[key] = value
+    else:
+        setattr(owner, key, value)

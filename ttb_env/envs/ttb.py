@@ -7,25 +7,33 @@ import numpy as np
 from gymnasium.utils import EzPickle
 
 from .core import EnvCore
-from .observation import FINAL_INFO_KEYS, INFO_KEYS, SETTING_INFO_KEYS
+from .observation import FINAL_INFO_KEYS, INFO_FLAG_KEYS, INFO_KEYS, SETTING_INFO_KEYS
 from .schema import O
 from .task import Task
 
 #: columns of the transition's ``out`` read by a step (plain ints: an Enum look-up costs ~0.1 us)
-_BAD, _DONE, _REWARD, _CLIPPED = (int(O[k]) for k in ("bad_action", "done", "reward", "clipped"))
+_BAD, _DONE, _REWARD = (int(O[k]) for k in ("bad_action", "done", "reward"))
 
 
-def _info_display(items):
-    """``lambda o, s: {key: expression, ...}`` of ``items`` (pairs of a key and an expression in the row ``o``
-    and the settings ``s``): a dict display, ~1 us faster each step than ``dict(zip(...))`` and updates."""
-    return eval("lambda o, s: {" + ", ".join(f"{k!r}: {x}" for k, x in items) + "}")
+def _info_display(*groups):
+    """``lambda o, s, f: {key: expression, ...}`` of the pairs of a key and an expression in ``groups`` (in the
+    row ``o`` of ``out``, the settings ``s``, the final metrics ``f``): a dict display, ~1-2 us faster each step
+    than ``dict(zip(...))`` and updates."""
+    items = [kx for g in groups for kx in g]
+    return eval("lambda o, s, f=None: {" + ", ".join(f"{k!r}: {x}" for k, x in items) + "}")
 
 
-#: a step's ``info`` before its flags: the values of INFO_KEYS (``out``'s first columns; the clipped count as an
-#: int), then the settings (rows of ``s``, :meth:`EnvCore.settings_rows` of the env)
-_step_info = _info_display([(k, f"int(o[{j}])" if k == "n_clipped" else f"o[{j}]") for j, k in enumerate(INFO_KEYS)]
-                           + [(k, f"s[{j}]") for j, k in enumerate(SETTING_INFO_KEYS)])
-_VIOLATION, _LIFT_OFF, _OVER = int(O.safety_violation), int(O.lift_off), int(O.over_stroke)
+#: the groups of ``info``'s keys: the values of INFO_KEYS (``out``'s first columns; the clipped count as an int),
+#: the settings (rows of ``s``, :meth:`EnvCore.settings_rows` of the env), the final metrics (``f``:
+#: :meth:`EnvCore.final_info`), the flags (``out``'s columns of their names)
+_VALUES = [(k, f"int(o[{j}])" if k == "n_clipped" else f"o[{j}]") for j, k in enumerate(INFO_KEYS)]
+_SETTINGS = [(k, f"s[{j}]") for j, k in enumerate(SETTING_INFO_KEYS)]
+_FINAL = [(k, f"f[{j}]") for j, k in enumerate(FINAL_INFO_KEYS)]
+_FLAGS = [(k, f"int(o[{int(O[k])}])" if k == "clipped" else f"o[{int(O[k])}] > 0.5") for k in INFO_FLAG_KEYS]
+#: the ``info`` of a reset, of a step, of an episode's last step
+_reset_info = _info_display(_VALUES, _SETTINGS)
+_step_info = _info_display(_VALUES, _SETTINGS, _FLAGS)
+_last_info = _info_display(_VALUES, _SETTINGS, _FINAL, _FLAGS)
 
 #: attributes of the task that the env exposes as its own (read-only by convention)
 TASK_ATTRS = ("config", "speed_range", "base_scenario", "track_model", "vehicle_model", "ctrl_mask", "ctrl_idx",
@@ -212,7 +220,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         self.distance = self.task.distance
         self.n_steps_episode = int(core.n_steps_episode[0])
         self._elapsed = 0
-        return core.obs[0].copy(), _step_info(core.A.out[0].tolist(), core.settings_rows()[0].copy())
+        return core.obs[0].copy(), _reset_info(core.A.out[0].tolist(), core.settings_rows()[0].copy())
 
     @property
     def scenario(self):
@@ -237,13 +245,8 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
             raise ValueError(f"action = {a!r} is invalid: every command must be finite, in [-1, 1]")
         self._elapsed += 1
         self._done = done = o[_DONE] > 0.5
-        info = _step_info(o, core.settings_rows()[0].copy())
-        if done:
-            info.update(zip(FINAL_INFO_KEYS, core.final_info(0)))
-        info["clipped"] = int(o[_CLIPPED])
-        info["safety_violation"] = o[_VIOLATION] > 0.5
-        info["lift_off"] = o[_LIFT_OFF] > 0.5
-        info["over_stroke"] = o[_OVER] > 0.5
+        s = core.settings_rows()[0].copy()
+        info = _last_info(o, s, core.final_info(0)) if done else _step_info(o, s)
         return core.obs[0].copy(), o[_REWARD], done, False, info
 
     def render(self):

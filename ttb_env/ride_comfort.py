@@ -153,8 +153,6 @@ import math
 import numpy as np
 from scipy import signal as _sps
 
-from .jit import jit
-
 from .comfort import (
     FS_MIN,
     ISO2631_PARAMETERS,
@@ -172,6 +170,7 @@ from .comfort import (
     iso2631_sos,
     weighting_response,
 )
+from .jit import jit
 
 __all__ = [
     "RIDE_PARAMETERS",

@@ -36,7 +36,6 @@ _ENV_NAMES = ENV_F + ENV_I + ENV_S
 _SK, _SC, _SF = SETTING_INFO_KEYS
 
 
-
 def num_threads() -> int:
     """numba's thread count."""
     import numba
@@ -76,7 +75,6 @@ class EnvCore:
         self.speed = np.zeros(N)
         self.n_steps_episode = np.zeros(N, np.int64)
         self.episode_profiles = [None] * N
-        self._sinfo = (None, None)  # (arena, its sinfo): settings_info's
         filt = comfort.WeightingFilter(t.fs, "Wk")
         self.sos = np.ascontiguousarray(filt.sos)
         # the reward's own filter when it is not Wk (EN 12299 Wb); else an unused cascade
@@ -244,7 +242,6 @@ class EnvCore:
         state = self.__dict__.copy()  # the arena is rebuilt after unpickling or copying
         state.pop("A", None)
         state["_exact_views"] = {}  # (drawing aids, built again on demand)
-        state["_sinfo"] = (None, None)  # (a view of the arena)
         state["_arena_values"] = dict(self.A._views) if self.physics == "exact" else self._env_values()
         return state
 
@@ -433,11 +430,8 @@ class EnvCore:
 
     def settings_rows(self):
         """The transition's report of the settings, (N, 3, Nv, n_ctrl) (:meth:`settings_info`'s values as rows of
-        one array; a view)."""
-        c = self._sinfo
-        if c[0] is not self.A:  # (the arena's view, looked up again when the arena is built again)
-            c = self._sinfo = (self.A, self.A.sinfo)
-        return c[1]
+        one array; a view of the arena)."""
+        return self.A._views["sinfo"]
 
     def step_info(self, out):
         """The info arrays (N,) after a step, from the transition's ``out``."""

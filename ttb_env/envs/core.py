@@ -275,8 +275,9 @@ class EnvCore:
         profiles = self._profiles(draws)
         for i, p in zip(idx, profiles):
             self.episode_profiles[i] = p
+        veh = self.solver.vehicle  # (its own base arrays: known as the base at once)
         self.solver.reset(idx, speed=speeds, x0=t.x0, irregularity=profiles, x_range=t.visit_range(speeds.max()),
-                          k=t.vehicle_model.k0, c=t.vehicle_model.c0, defer=True)
+                          k=veh.k0, c=veh.c0, defer=True)
         self._checked = False  # the reset may rebind arrays: check the packed arguments again
         mask = np.zeros(self.N, bool)
         mask[idx] = True

@@ -489,7 +489,15 @@ def clamped_spline_uniform(x0, h, y, slope_first, slope_last) -> PPoly:
 
     c = _nb_clamped_spline(np.ascontiguousarray(y), float(h), float(slope_first), float(slope_last), _N_EXACT,
                            _GAMMA)
-    return PPoly.construct_fast(c, x0 + h * np.arange(n), extrapolate=True)
+    return PPoly.construct_fast(c, _uniform_nodes(float(x0), float(h), n), extrapolate=True)
+
+
+@functools.lru_cache(maxsize=32)
+def _uniform_nodes(x0, h, n):
+    """The nodes ``x0 + h * np.arange(n)`` [m] (read-only; shared by the splines of one grid: every episode's)."""
+    x = x0 + h * np.arange(n)
+    x.flags.writeable = False
+    return x
 
 
 class IrregularityProfile:
@@ -568,11 +576,10 @@ class IrregularityProfile:
     @property
     def _c(self):
         """Complex amplitudes ``c_k = A_k exp(i phi_k)`` [m], shape (N,)."""
-        if self._cw is None:  # (cos and sin: ~3x faster than numpy's complex exp)
-            c = np.empty(self.phase.size, dtype=complex)
-            c.real = self.amplitude * np.cos(self.phase)
-            c.imag = self.amplitude * np.sin(self.phase)
-            self._cw = c
+        if self._cw is None:  # (cos and sin compiled: ~6x faster than numpy's complex exp, the same numbers)
+            from .spline_kernels import _nb_phasors
+
+            self._cw = _nb_phasors(self.amplitude, self.phase)
         return self._cw
 
     @property

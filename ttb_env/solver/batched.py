@@ -244,6 +244,8 @@ class BatchedCMSSolver:
     def _is_base_setting(self, k, c):
         """Whether the arguments ``k, c`` of :meth:`set_suspension` are the vehicle's base ``k0, c0`` themselves."""
         veh = self.vehicle
+        if k is veh.k0 and c is veh.c0:
+            return True
         return (k is not None and c is not None and np.shape(k) == veh.k0.shape and np.shape(c) == veh.c0.shape
                 and np.array_equal(k, veh.k0) and np.array_equal(c, veh.c0))
 
@@ -406,12 +408,13 @@ class BatchedCMSSolver:
         """
         idx = np.arange(self.N) if idx is None else np.atleast_1d(np.asarray(idx, np.intp))
         if speed is not None:
-            speed = np.broadcast_to(np.asarray(speed, float), idx.shape)
-            if not np.all(np.isfinite(speed) & (speed > 0)):
+            speed = np.asarray(speed, float)
+            if not ((speed > 0.0) & (speed < np.inf)).all():
                 raise ValueError(f"speed = {speed!r} is invalid: valid range is (0, inf) [m/s]")
-            self.speed[idx] = speed
+            self.speed[idx] = speed if speed.shape == idx.shape else np.broadcast_to(speed, idx.shape)
         if x0 is not None:
-            self.x0[idx] = np.broadcast_to(np.asarray(x0, float), idx.shape)
+            x0 = np.asarray(x0, float)
+            self.x0[idx] = x0 if x0.shape == idx.shape else np.broadcast_to(x0, idx.shape)
         for e in idx:
             self.t_start[e] = self._t_start(self.speed[e], self.x0[e])
         if irregularity is not None or (isinstance(irregularity, (list, tuple)) and len(irregularity) == 0):
@@ -469,14 +472,17 @@ class BatchedCMSSolver:
         x0 = self.x0[idx]
         bridge = self.scenario.solver.window == "bridge"
         c = np.where(bridge & (x0 < 0), 0.0, x0)  # canonical position of the train, t_start's intent
-        if not np.all(c == c[0]):
+        if not (c == c[0]).all():
             return None
         x = (x0 + self.speed[idx] * self.t_start[idx])[:, None] - self.d   # axle_positions(0, idx), (E, Na)
         canon = c[0] - self.d
+        dev = np.abs(x - canon).max()
+        if dev > 1e-9:
+            return None
         edges = self._edges()
         xe, ce = x[..., None], canon[:, None]
-        if (np.abs(x - canon).max() > 1e-9 or np.any((xe >= edges) != (ce >= edges))
-                or np.any((xe <= edges) != (ce <= edges))):
+        if not dev < np.abs(ce - edges).min() and (  # (closer to every edge than dev: on the same sides)
+                ((xe >= edges) != (ce >= edges)).any() or ((xe <= edges) != (ce <= edges)).any()):
             return None
         key = canon.tobytes()
         cache = self._maps_cache

@@ -213,7 +213,8 @@ class _SplineTable:
             self.active[e] = False
             return
         pp = _as_ppoly(profile, x_range)
-        xb, c = pp.x, pp.c  # c: (4, m)
+        xb, c = pp.x, pp.c  # c: (4, m) (scipy's properties, ~3 us each: read once)
+        full = c
         j0 = 0
         if x_range is not None:
             lo, hi = x_range
@@ -222,7 +223,6 @@ class _SplineTable:
             xb, c = xb[j0:j1 + 1], c[:, j0:j1]
         m = c.shape[1]
         self._grow(m)
-        full = pp.c
         if full.ndim == 2 and full.dtype == np.float64 and full.flags.c_contiguous:
             _nb_put_coefficients(full, j0, m, self.C, e)  # (the transposed copy compiled: ~4x faster)
         else:

@@ -408,8 +408,11 @@ def weighted_acceleration(a, fs, weighting="Wb"):
 
 
 def _weighted(x, fs, weighting):
-    name = _weighting_name(weighting)
-    fs = _positive_fs(fs, FS_MIN)
+    return _filtered(x, _positive_fs(fs, FS_MIN), _weighting_name(weighting))
+
+
+def _filtered(x, fs, name):
+    """Record ``x`` (n_samples, ...) filtered by weighting ``name`` at ``fs`` [Hz] (both valid)."""
     y = _nb_sosfilt(_design(fs, name), np.ascontiguousarray(x, float).reshape(x.shape[0], -1))
     return y.reshape(x.shape)
 
@@ -631,12 +634,14 @@ def n_mv(a_xp, a_yp, a_zp, fs, block=EN12299_BLOCK):
     return float(out) if ax.ndim == 1 else out
 
 
+@functools.lru_cache(maxsize=64)
 def _cc_ends(n_samples, fs, window, step):
-    """End indices (exclusive) ``round(t_k fs)`` of the Cc windows and the window length."""
+    """End indices (exclusive) ``round(t_k fs)`` of the Cc windows (read-only) and the window length."""
     n_w = _n_samples("window", window, fs)
     k_max = int(math.floor((n_samples / fs - window) / step + 1e-9))
     ends = np.rint((window + step * np.arange(k_max + 1)) * fs).astype(np.int64)
     ends = ends[(ends >= n_w) & (ends <= n_samples)]
+    ends.flags.writeable = False
     return ends, n_w
 
 
@@ -722,10 +727,14 @@ def vertical_comfort(a_z, fs, block=EN12299_BLOCK, step=1.0):
     """
     a = _record("a_z", a_z)
     fs = _positive_fs(fs, FS_MIN)
-    block = _positive_duration("block", block)
-    y = _weighted(a, fs, "Wb")
-    return (6.0 * _p95_of_weighted("a_z", y, fs, block),
-            _cc_of_weighted(y, fs, block, _positive_duration("step", step)).max(axis=0))
+    return _vertical_comfort(a, fs, _positive_duration("block", block), _positive_duration("step", step))
+
+
+def _vertical_comfort(a, fs, block, step):
+    """:func:`vertical_comfort` of a finite float record ``a`` (n_samples, n_channels) with ``fs`` [Hz], ``block``
+    and ``step`` [s] valid (an environment's record at its episode's end: without validating it again)."""
+    y = _filtered(a, fs, "Wb")
+    return 6.0 * _p95_of_weighted("a_z", y, fs, block), _cc_of_weighted(y, fs, block, step).max(axis=0)
 
 
 def en12299_comfort_class(n_mv_value):

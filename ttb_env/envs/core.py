@@ -471,7 +471,7 @@ class EnvCore:
             nmv = cc = 0.0
         elif not checked:  # a record shorter than one 5 s block: one block of its own length
             block = min(ride_comfort.EN12299_BLOCK, len(rec) / fs)
-            nmv, cc = (float(np.max(v)) for v in ride_comfort.vertical_comfort(rec, fs, block=block))
+            nmv, cc = (float(v.max()) for v in ride_comfort._vertical_comfort(rec, fs, block, 1.0))
         return float(max(wz)), en, nmv, cc, comfort.en1990_comfort_level(float(E.peak_az[i].max()))
 
     def recorded_body_acceleration(self, i=0):

@@ -372,6 +372,9 @@ class Task:
     def actions(self, action, shape):
         """``action`` as a C-contiguous float64 array of ``shape``; a clear error for anything else (the
         commands' range [-1, 1] and finiteness are the transition's to check)."""
+        if type(action) is np.ndarray and action.dtype == np.float64 and action.shape == shape \
+                and action.flags.c_contiguous:  # (what np.ascontiguousarray below would return: ~0.4 us less)
+            return action
         a = np.asarray(action)
         if a.dtype.kind not in "iuf":
             raise ValueError(f"action = {action!r} is invalid: valid is an array of real commands in [-1, 1] "

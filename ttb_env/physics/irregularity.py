@@ -405,7 +405,9 @@ class _ChirpPlan:
     def __call__(self, c, workers=1):
         """``r`` [m] of the complex amplitudes ``c`` (..., n): shape (..., m).  ``workers``: threads of
         ``scipy.fft`` over the leading axes (each row's numbers are the same for any count)."""
-        y = _fft.fft(c * self.a, n=self.L, axis=-1, workers=workers)
+        u = np.zeros(c.shape[:-1] + (self.L,), complex)  # (padded here: transformed in place)
+        np.multiply(c, self.a, out=u[..., :self.n])
+        y = _fft.fft(u, axis=-1, overwrite_x=True, workers=workers)
         y *= self.B
         y = _fft.ifft(y, axis=-1, overwrite_x=True, workers=workers)[..., :self.m]
         return (y * self.P).real

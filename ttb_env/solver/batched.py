@@ -411,10 +411,9 @@ class BatchedCMSSolver:
             speed = np.asarray(speed, float)
             if not ((speed > 0.0) & (speed < np.inf)).all():
                 raise ValueError(f"speed = {speed!r} is invalid: valid range is (0, inf) [m/s]")
-            self.speed[idx] = speed if speed.shape == idx.shape else np.broadcast_to(speed, idx.shape)
+            self.speed[idx] = speed  # (broadcast over idx)
         if x0 is not None:
-            x0 = np.asarray(x0, float)
-            self.x0[idx] = x0 if x0.shape == idx.shape else np.broadcast_to(x0, idx.shape)
+            self.x0[idx] = np.asarray(x0, float)
         for e in idx:
             self.t_start[e] = self._t_start(self.speed[e], self.x0[e])
         if irregularity is not None or (isinstance(irregularity, (list, tuple)) and len(irregularity) == 0):

@@ -16,11 +16,15 @@ _BAD, _DONE, _REWARD = (int(O[k]) for k in ("bad_action", "done", "reward"))
 
 
 def _info_display(*groups):
-    """``lambda o, s, f: {key: expression, ...}`` of the pairs of a key and an expression in ``groups`` (in the
-    row ``o`` of ``out``, the settings ``s``, the final metrics ``f``): a dict display, ~1-2 us faster each step
-    than ``dict(zip(...))`` and updates."""
+    """``info(o, s, f=None)``: the dict of the pairs of a key and an expression in ``groups`` (in the row ``o`` of
+    ``out``, the settings ``s``, the final metrics ``f``), in their order: a copy of a dict of those keys with each
+    value stored by its key (~0.4 us faster each step than a dict display of ~25 keys, which grows its table
+    twice; ~1 us faster than ``dict(zip(...))``)."""
     items = [kx for g in groups for kx in g]
-    return eval("lambda o, s, f=None: {" + ", ".join(f"{k!r}: {x}" for k, x in items) + "}")
+    code = "def info(o, s, f=None):\n    d = _keys.copy()\n" + "".join(f"    d[{k!r}] = {x}\n" for k, x in items)
+    scope = {"_keys": dict.fromkeys(k for k, _ in items)}
+    exec(code + "    return d\n", scope)
+    return scope["info"]
 
 
 #: the groups of ``info``'s keys: the values of INFO_KEYS (``out``'s first columns; the clipped count as an int),

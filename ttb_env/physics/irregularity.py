@@ -75,6 +75,9 @@ import numpy as np
 from scipy.interpolate import CubicSpline, PPoly
 from scipy import fft as _fft
 
+# (compiled: CubicSpline's formulas and numpy's cos/sin, the same numbers)
+from .spline_kernels import _nb_clamped_spline, _nb_phasors, _nb_solve_141
+
 __all__ = [
     "GERMAN_A_V",
     "GERMAN_OMEGA_C",
@@ -455,8 +458,6 @@ def _solve_1_4_1(b):
     factor ~0.072 per row): exact on the first ``_N_EXACT`` rows, the limit beyond; compiled
     (:func:`ttb_env.physics.spline_kernels._nb_solve_141`).
     """
-    from .spline_kernels import _nb_solve_141
-
     return _nb_solve_141(np.ascontiguousarray(b, dtype=float), _N_EXACT, _GAMMA)
 
 
@@ -487,8 +488,6 @@ def clamped_spline_uniform(x0, h, y, slope_first, slope_last) -> PPoly:
     n = y.size
     if n < 3 or not h > 0:
         raise ValueError(f"clamped_spline_uniform: n = {n}, h = {h!r} are invalid: valid are n >= 3, h > 0")
-    from .spline_kernels import _nb_clamped_spline  # (compiled: CubicSpline's formulas, no fused multiply-adds)
-
     c = _nb_clamped_spline(np.ascontiguousarray(y), float(h), float(slope_first), float(slope_last), _N_EXACT,
                            _GAMMA)
     return PPoly.construct_fast(c, _uniform_nodes(float(x0), float(h), n), extrapolate=True)
@@ -579,8 +578,6 @@ class IrregularityProfile:
     def _c(self):
         """Complex amplitudes ``c_k = A_k exp(i phi_k)`` [m], shape (N,)."""
         if self._cw is None:  # (cos and sin compiled: ~6x faster than numpy's complex exp, the same numbers)
-            from .spline_kernels import _nb_phasors
-
             self._cw = _nb_phasors(self.amplitude, self.phase)
         return self._cw
 

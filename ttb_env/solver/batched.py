@@ -478,18 +478,19 @@ class BatchedCMSSolver:
         dev = np.abs(x - canon).max()
         if dev > 1e-9:
             return None
-        edges = self._edges()
-        xe, ce = x[..., None], canon[:, None]
-        if not dev < np.abs(ce - edges).min() and (  # (closer to every edge than dev: on the same sides)
-                ((xe >= edges) != (ce >= edges)).any() or ((xe <= edges) != (ce <= edges)).any()):
-            return None
         key = canon.tobytes()
         cache = self._maps_cache
         if key not in cache:
             if len(cache) > 16:
                 cache.clear()
-            cache[key] = self._build_start_maps(canon)
-        return cache[key]
+            cache[key] = self._build_start_maps(canon), np.abs(canon[:, None] - self._edges()).min()
+        maps, margin = cache[key]  # (margin: the canonical axles' least distance to an edge [m])
+        if not dev < margin:  # (an axle nearer an edge than dev: its side checked; else on the same sides)
+            edges = self._edges()
+            xe, ce = x[..., None], canon[:, None]
+            if ((xe >= edges) != (ce >= edges)).any() or ((xe <= edges) != (ce <= edges)).any():
+                return None
+        return maps
 
     def _build_start_maps(self, xc):
         """Maps of the initial state at the canonical axle positions ``xc`` (Na,) [m], base suspension.

@@ -218,8 +218,8 @@ class _SplineTable:
         j0 = 0
         if x_range is not None:
             lo, hi = x_range
-            j0 = max(0, int(np.searchsorted(xb, lo, side="right")) - 2)
-            j1 = min(len(xb) - 1, int(np.searchsorted(xb, hi, side="left")) + 2)
+            j0 = max(0, int(xb.searchsorted(lo, side="right")) - 2)
+            j1 = min(len(xb) - 1, int(xb.searchsorted(hi, side="left")) + 2)
             xb, c = xb[j0:j1 + 1], c[:, j0:j1]
         m = c.shape[1]
         self._grow(m)

@@ -223,7 +223,6 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         self.profile = core.episode_profiles[0]
         self.distance = self.task.distance
         self.n_steps_episode = int(core.n_steps_episode[0])
-        self._elapsed = 0
         return core.obs[0].copy(), _reset_info(core.A.out[0].tolist(), core.settings_rows()[0].copy())
 
     @property
@@ -247,7 +246,6 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         o = core.step(a[None], self._active)[0].tolist()
         if o[_BAD]:
             raise ValueError(f"action = {a!r} is invalid: every command must be finite, in [-1, 1]")
-        self._elapsed += 1
         self._done = done = o[_DONE] > 0.5
         s = core.settings_rows()[0].copy()
         info = _last_info(o, s, core.final_info(0)) if done else _step_info(o, s)

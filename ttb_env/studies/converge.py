@@ -41,10 +41,6 @@ def converge_plan(preset: str, speed: float, quick: bool = False, physics: str =
     return plan, h_ref
 
 
-def _fe_ref(case: Case, refs: dict):
-    return refs[case.dt]
-
-
 def converge(preset: str, speed: float, out, quick: bool = False, jobs: int = MAX_JOBS_DEFAULT,
              progress: bool = True, cache=None, physics: str = "fast") -> Path:
     """Run the convergence study; write table (CSV, Markdown) and plots; return the CSV path.

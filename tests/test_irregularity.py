@@ -282,3 +282,13 @@ def test_zero_profile():
 def test_invalid_input_raises_value_error_naming_parameter(call, match):
     with pytest.raises(ValueError, match=match):
         call()
+
+
+def test_complex_amplitudes_are_numpys_cos_and_sin():
+    """The compiled complex amplitudes ``A_k exp(i phi_k)`` are numpy's ``A cos(phi)``, ``A sin(phi)`` bit for bit
+    (a sampled profile, and one built from strided arrays)."""
+    p = IrregularityProfile.sample("german-low", np.random.default_rng(3), n_components=777)
+    omega, amp, phase = (np.repeat(a, 2)[::2] for a in (p.omega, p.amplitude, p.phase))  # (strided views)
+    for q in (p, IrregularityProfile(omega, amp, phase)):
+        assert np.array_equal(q._c.real, q.amplitude * np.cos(q.phase))
+        assert np.array_equal(q._c.imag, q.amplitude * np.sin(q.phase))

@@ -157,6 +157,31 @@ def test_reset_by_linear_maps_equals_dense_solves(proto, initial, ramp):
         assert np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
 
 
+def test_reset_with_an_axle_on_a_window_edge(proto):
+    """A start with an axle exactly on a jump of the rows (the bridge's left end: the maps' side check runs): the
+    maps apply there and give the dense path's state; 1 mm before the edge, a second map."""
+    env, p0, _ = proto
+    sc = env.base_scenario
+    fast = BatchedCMSSolver(sc, 1, env.track_model, env.task.irr_ramp)
+    slow = BatchedCMSSolver(sc, 1, env.track_model, env.task.irr_ramp)
+    slow._start_maps = lambda idx, base=None: None  # always the dense path
+    edge, d2 = float(fast._edges()[0]), float(fast.d[2])
+    x0 = edge + d2
+    for _ in range(4):  # (the first axle's start whose third axle is on the edge to the last bit)
+        if x0 - d2 != edge:
+            x0 = float(np.nextafter(x0, np.inf if x0 - d2 < edge else -np.inf))
+    assert x0 - d2 == edge
+    n_maps = len(fast._maps_cache)
+    for start in (x0, x0 - 1e-3):
+        for B in (fast, slow):
+            B.reset(speed=40.0, x0=start, irregularity=p0)
+        assert fast._start_maps(np.array([0])) is not None
+        for a, b in ((fast.q, slow.q), (fast.qdd, slow.qdd), (fast.contact_forces(), slow.contact_forces())):
+            assert np.abs(a - b).max() <= 1e-10 * np.abs(b).max()
+    margins = sorted(m for _, m in fast._maps_cache.values())
+    assert len(margins) == n_maps + 2 and margins[0] == 0.0
+
+
 def test_spline_table_search_paths_agree(proto):
     """The irregularity table's interval search: the per-env binary search used for a few envs (resets)
     and the vectorised guess-and-fix-up used for many give the same intervals, inside and outside the

@@ -213,7 +213,7 @@ class _SplineTable:
             self.active[e] = False
             return
         pp = _as_ppoly(profile, x_range)
-        xb, c = pp.x, pp.c  # c: (4, m) (scipy's properties, ~3 us each: read once)
+        xb, c = pp.x, pp.c  # c: (4, m) (scipy's properties, ~2 us each: read once)
         full = c
         j0 = 0
         if x_range is not None:

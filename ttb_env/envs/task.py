@@ -304,7 +304,7 @@ class Task:
         """Speed [m/s], irregularity name and irregularity seed of the next episode, drawn from
         ``rng`` (speed uniform in ``speed_range``, then the seed) unless ``options`` fix them."""
         options = dict(options or {})
-        bad = set(options) - set(RESET_OPTIONS)
+        bad = options and set(options) - set(RESET_OPTIONS)
         if bad:
             raise ValueError(f"reset options {sorted(bad)} are invalid: valid are {', '.join(RESET_OPTIONS)}")
         v = float(rng.uniform(*self.speed_range))
@@ -357,7 +357,9 @@ class Task:
         (:meth:`IrregularityProfile.precompute`'s, ``np.linspace(x_lo, x_hi, n)``) that the axles visit,
         48 nodes added each side.  A cubic spline's dependence on data ``k`` nodes away decays like
         ``0.268^k``, so on the visited range its spline agrees with the full one to round-off."""
-        om_max, v = float(profile.omega.max()), max(v, self.speed_range[1])  # (the same grid below v_max)
+        om = profile.omega  # (equally spaced, increasing, as sampled: the last is the largest)
+        om_max = float(om[-1] if profile._d_omega is not None and profile._d_omega > 0 else om.max())
+        v = max(v, self.speed_range[1])  # (the same grid below v_max)
         grid = self._grids.get((om_max, v))
         if grid is None:
             if len(self._grids) > 64:

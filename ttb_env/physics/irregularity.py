@@ -151,6 +151,8 @@ def _parse_spectrum(spectrum):
 
 
 def _real(name, value):
+    if type(value) is float and math.isfinite(value):  # (the common case, without the ABC checks: ~1 us less)
+        return value
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ValueError(f"{name} must be a finite real number; got {value!r}")
     value = float(value)
@@ -634,8 +636,9 @@ class IrregularityProfile:
                 f"rng must be a numpy.random.Generator (e.g. numpy.random.default_rng(seed)); "
                 f"got {type(rng).__name__}")
         lam_min, lam_max = _wavelength_band(wavelength_band, spectrum)
-        if (isinstance(n_components, (bool, np.bool_))
-                or not isinstance(n_components, numbers.Integral) or n_components < 1):
+        if (type(n_components) is not int and (isinstance(n_components, (bool, np.bool_))
+                                                or not isinstance(n_components, numbers.Integral))
+                or n_components < 1):
             raise ValueError(f"n_components={n_components!r} is invalid: expected an integer >= 1")
         scale = _real("scale", scale)
         if scale < 0.0:
@@ -863,7 +866,8 @@ class IrregularityProfile:
         if p0._d_omega is not None and all(
                 p.omega is p0.omega or np.array_equal(p.omega, p0.omega) for p in profiles[1:]):
             om, d_om = p0.omega, p0._d_omega
-            R = _chirp_plan(om.size, m, d_om, h, float(om[0]), x0)(np.stack([p._c for p in profiles]), workers)
+            C = p0._c[None] if len(profiles) == 1 else np.stack([p._c for p in profiles])
+            R = _chirp_plan(om.size, m, d_om, h, float(om[0]), x0)(C, workers)
             W = _slope_weights(float(om[0]), d_om, om.size, x0, x_last)
             slopes = [(p._c @ W).real for p in profiles]  # (one product per profile: the same numbers in a batch)
         else:

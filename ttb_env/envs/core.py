@@ -261,15 +261,15 @@ class EnvCore:
         if len(idx) == 0:
             return
         t = self.task
-        speeds = np.array([v for v, _, _ in draws])
+        vs = [v for v, _, _ in draws]  # (floats)
+        speeds = np.array(vs)
         self.speed[idx] = speeds
-        self.n_steps_episode[idx] = [t.episode_steps(v) for v, _, _ in draws]
+        self.n_steps_episode[idx] = [t.episode_steps(v) for v in vs]
         n_tot = self.n_steps_episode[idx] * t.n_sub + 1
         if int(n_tot.max()) > self.E.rec_az.shape[1]:  # a speed below speed_range (reset option): longer records
             self._grow_records(int(n_tot.max()))
-        v_min = min(v for v, _, _ in draws)
-        if self._preview_samples(v_min) > self.E.pv_buf.shape[1]:  # and a longer preview record
-            self._grow_records(self.E.rec_az.shape[1], self._preview_samples(v_min))
+        if self._preview_samples(min(vs)) > self.E.pv_buf.shape[1]:  # and a longer preview record
+            self._grow_records(self.E.rec_az.shape[1], self._preview_samples(min(vs)))
         self.E.n_tot[idx] = n_tot
         if self.physics == "exact":
             return self._reset_exact(*draws[0])

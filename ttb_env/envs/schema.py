@@ -149,9 +149,8 @@ class Arena:
                 groups.setdefault(id(owner), (owner, [], []))
                 groups[id(owner)][1].append(key)
                 groups[id(owner)][2].append(view)
-            getter = lambda o: operator.itemgetter if isinstance(o, dict) else operator.attrgetter  # noqa: E731
-            self._checks = [(owner, getter(owner)(*keys), len(keys) == 1, views)
-                            for owner, keys, views in groups.values()]
+            self._checks = [(owner, (operator.itemgetter if isinstance(owner, dict) else operator.attrgetter)(*keys),
+                             len(keys) == 1, views) for owner, keys, views in groups.values()]
         for owner, get, single, views in self._checks:
             got = get(owner)
             if not all(map(operator.is_, (got,) if single else got, views)):

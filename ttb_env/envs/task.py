@@ -159,7 +159,7 @@ class Task:
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.observation_layout.n_obs,), np.float32)
         self.fs = 1.0 / solver.dt
         self._en_sos = None
-        self._grids = {}  # visited_grid's answers, by (largest component frequency, speed) [rad/m, m/s]
+        self._grids = {}  # visited_grid's answers, by (components' array, speed [m/s]): (that array, grid)
         self.d_last = d_last = float(np.array(train.axle_distances)[-1])  #: first to last axle [m]
         self.x0 = self.base_scenario.x0          #: first axle at the start [m]
         self.x_first_last = self.x0 - d_last     #: last axle at the start [m]
@@ -357,19 +357,19 @@ class Task:
         (:meth:`IrregularityProfile.precompute`'s, ``np.linspace(x_lo, x_hi, n)``) that the axles visit,
         48 nodes added each side.  A cubic spline's dependence on data ``k`` nodes away decays like
         ``0.268^k``, so on the visited range its spline agrees with the full one to round-off."""
-        om = profile.omega  # (equally spaced, increasing, as sampled: the last is the largest)
-        om_max = float(om[-1] if profile._d_omega is not None and profile._d_omega > 0 else om.max())
-        v = max(v, self.speed_range[1])  # (the same grid below v_max)
-        grid = self._grids.get((om_max, v))
-        if grid is None:
-            if len(self._grids) > 64:
-                self._grids.clear()
-            x_lo, x_hi = self.irr_range(v)
-            dx = 2.0 * math.pi / om_max / 40.0  # precompute()'s default spacing
-            n = max(int(math.ceil((x_hi - x_lo) / dx)) + 1, 4)
-            j0, j1, x_first, x_last = linspace_part_range(x_lo, x_hi, n, *self.visit_range(v), pad=48)
-            grid = self._grids[om_max, v] = (x_first, x_last, j1 - j0 + 1)
-        return grid
+        om, v = profile.omega, max(v, self.speed_range[1])  # (the same grid below v_max)
+        key = (id(om), v)  # (the samples of one spectrum share their components' array)
+        hit = self._grids.get(key)
+        if hit is not None and hit[0] is om:
+            return hit[1]
+        if len(self._grids) > 64:
+            self._grids.clear()
+        x_lo, x_hi = self.irr_range(v)
+        dx = 2.0 * math.pi / float(om.max()) / 40.0  # precompute()'s default spacing
+        n = max(int(math.ceil((x_hi - x_lo) / dx)) + 1, 4)
+        j0, j1, x_first, x_last = linspace_part_range(x_lo, x_hi, n, *self.visit_range(v), pad=48)
+        self._grids[key] = om, (x_first, x_last, j1 - j0 + 1)
+        return self._grids[key][1]
 
     def actions(self, action, shape):
         """``action`` as a C-contiguous float64 array of ``shape``; a clear error for anything else (the

@@ -202,6 +202,9 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         self.backend = backend
         self._core = EnvCore(task, 1, physics="fast" if backend == "compiled" else "exact")
         self._active = np.ones(1, bool)
+        self._act_shape = self.action_space.shape
+        self._arena = None  # the core's arena that _rows views (a new one where the core packs again)
+        self._done = False
         self.solver = None
         self.profile = None
         self._scenario = None
@@ -216,6 +219,8 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         self.episode_irregularity, self.episode_irregularity_seed = irr, irr_seed
         core = self._core
         core.reset(np.array([0]), [draw])
+        if core.A is not self._arena:
+            self._bind_rows()
         self.solver = core.solver if core.physics == "fast" else core.exact
         self._done = False
         self.speed = v
@@ -223,7 +228,15 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         self.profile = core.episode_profiles[0]
         self.distance = self.task.distance
         self.n_steps_episode = int(core.n_steps_episode[0])
-        return core.obs[0].copy(), _reset_info(core.A.out[0].tolist(), core.settings_rows()[0].copy())
+        out0, sinfo0, obs0 = self._rows
+        return obs0.copy(), _reset_info(out0.tolist(), sinfo0.copy())
+
+    def _bind_rows(self):
+        """Views of env 0's rows of the core's ``out``, ``sinfo`` and ``obs`` (what a step reads), of its current
+        arena."""
+        core = self._core
+        self._arena = core.A
+        self._rows = core.A._views["out"][0], core.settings_rows()[0], core.obs[0]
 
     @property
     def scenario(self):
@@ -237,19 +250,22 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         return self.task.draw_episode(rng, options)
 
     def step(self, action):
-        if self.solver is None:
-            raise RuntimeError("call reset() before step()")
-        if self._done:
-            raise RuntimeError("the episode has ended (terminated = True): call reset() before step()")
-        a = self.task.actions(action, self.action_space.shape)
+        if self._done or self.solver is None:
+            raise RuntimeError("call reset() before step()" if self.solver is None else
+                               "the episode has ended (terminated = True): call reset() before step()")
+        a = self.task.actions(action, self._act_shape)
         core = self._core
-        o = core.step(a[None], self._active)[0].tolist()
+        core.step(a[None], self._active)
+        if core.A is not self._arena:
+            self._bind_rows()
+        out0, sinfo0, obs0 = self._rows
+        o = out0.tolist()
         if o[_BAD]:
             raise ValueError(f"action = {a!r} is invalid: every command must be finite, in [-1, 1]")
         self._done = done = o[_DONE] > 0.5
-        s = core.settings_rows()[0].copy()
+        s = sinfo0.copy()
         info = _last_info(o, s, core.final_info(0)) if done else _step_info(o, s)
-        return core.obs[0].copy(), o[_REWARD], done, False, info
+        return obs0.copy(), o[_REWARD], done, False, info
 
     def render(self):
         if self.render_mode != "rgb_array":

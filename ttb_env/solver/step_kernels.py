@@ -200,6 +200,51 @@ def _nb_rows(e, k, state, const, table, irr, want_z, work):
                     w3 * Zn[i + 1, 0, j] + w4 * Zn[i + 1, 1, j] + w5 * Zn[i + 1, 2, j]
 
 
+@jit(inline="always")
+def _nb_axle_dots(A, B, x, y, nB, Ax, Ay, Bx, two):
+    """``Ax = A x``, ``Bx = B x`` and (``two``: else skipped) ``Ay = A y`` over the first ``nB`` columns of the
+    axle rows ``A, B`` (Na, >= nB): every sum in the order ``j = 0, 1, ...`` from 0, as the plain loop's
+    (bit for bit), four axles at a time in registers (8 or 12 independent sums: the loop runs at the
+    multiply-add rate instead of at the rate of storing an accumulator, ~3x); the last ``Na mod 4`` one by one."""
+    Na = A.shape[0]
+    a = 0
+    while a + 4 <= Na:
+        p0 = p1 = p2 = p3 = q0 = q1 = q2 = q3 = r0 = r1 = r2 = r3 = 0.0
+        for j in range(nB):
+            xj = x[j]
+            g0, g1, g2, g3 = A[a, j], A[a + 1, j], A[a + 2, j], A[a + 3, j]
+            p0 += g0 * xj
+            p1 += g1 * xj
+            p2 += g2 * xj
+            p3 += g3 * xj
+            r0 += B[a, j] * xj
+            r1 += B[a + 1, j] * xj
+            r2 += B[a + 2, j] * xj
+            r3 += B[a + 3, j] * xj
+            if two:
+                yj = y[j]
+                q0 += g0 * yj
+                q1 += g1 * yj
+                q2 += g2 * yj
+                q3 += g3 * yj
+        Ax[a], Ax[a + 1], Ax[a + 2], Ax[a + 3] = p0, p1, p2, p3
+        Bx[a], Bx[a + 1], Bx[a + 2], Bx[a + 3] = r0, r1, r2, r3
+        if two:
+            Ay[a], Ay[a + 1], Ay[a + 2], Ay[a + 3] = q0, q1, q2, q3
+        a += 4
+    for ax in range(a, Na):
+        p = q = r = 0.0
+        for j in range(nB):
+            p += A[ax, j] * x[j]
+            r += B[ax, j] * x[j]
+            if two:
+                q += A[ax, j] * y[j]
+        Ax[ax] = p
+        Bx[ax] = r
+        if two:
+            Ay[ax] = q
+
+
 @jit()
 def _nb_env_step(e, s, work, state, const, table, track, veh, irr, outs):
     """Step ``s`` (index into the history outputs) of env ``e``: one Newmark step (the algorithm of
@@ -242,19 +287,8 @@ def _nb_env_solve(e, es, s, work, state, const, track, veh, outs):
     for j in range(n):
         u[j] = a0 * q[es, j] + a2 * qd[es, j] + a3 * qdd[es, j]
         w[j] = a1 * q[es, j] + a4 * qd[es, j] + a5 * qdd[es, j]
-    # the sums over the track DOFs run with the axle loop inside: 3 Na independent accumulators
-    # instead of 3 dependent chains (each sum still adds its terms in the order j = 0, 1, ...)
-    for ax in range(Na):
-        Gw[ax] = 0.0
-        GuB[ax] = 0.0
-        GdwB[ax] = 0.0
-    for j in range(nB):
-        wj = w[j]
-        uj = u[j]
-        for ax in range(Na):
-            Gw[ax] += G[ax, j] * wj
-            GuB[ax] += G[ax, j] * uj
-            GdwB[ax] += Gd[ax, j] * wj
+    # G w, G u, G' w over the track DOFs (each sum in the order j = 0, 1, ...)
+    _nb_axle_dots(G, Gd, w, u, nB, Gw, GuB, GdwB, True)
     # ---- vehicle elimination, per vehicle
     for jv in range(Nv):
         oa = jv * na
@@ -390,14 +424,7 @@ def _nb_env_solve(e, es, s, work, state, const, track, veh, outs):
             for j in range(nB):
                 q1[j] -= Z[ax, j] * ra
     # ---- back-substitution of the vehicle DOFs
-    for ax in range(Na):
-        GxB[ax] = 0.0
-        GdxB[ax] = 0.0
-    for j in range(nB):
-        qj = q1[j]
-        for ax in range(Na):
-            GxB[ax] += G[ax, j] * qj
-            GdxB[ax] += Gd[ax, j] * qj
+    _nb_axle_dots(G, Gd, q1, q1, nB, GxB, GxB, GdxB, False)
     for jv in range(Nv):
         oa = jv * na
         for ki in range(ni):

@@ -201,10 +201,10 @@ def _nb_rows(e, k, state, const, table, irr, want_z, work):
 
 
 @jit(inline="always")
-def _nb_axle_dots(A, B, x, y, nB, Ax, Ay, Bx, two):
-    """``Ax = A x``, ``Bx = B x`` and (``two``: else skipped) ``Ay = A y`` over the first ``nB`` columns of the
-    axle rows ``A, B`` (Na, >= nB): every sum in the order ``j = 0, 1, ...`` from 0, as the plain loop's
-    (bit for bit), four axles at a time in registers (8 or 12 independent sums: the loop runs at the
+def _nb_axle_dots(A, B, C, x, y, nB, Ax, Bx, Cy, three):
+    """``Ax = A x``, ``Bx = B x`` and (``three``: else skipped) ``Cy = C y`` over the first ``nB`` columns of
+    the axle rows ``A, B, C`` (Na, >= nB): every sum in the order ``j = 0, 1, ...`` from 0, as the plain
+    loop's (bit for bit), four axles at a time in registers (8 or 12 independent sums: the loop runs at the
     multiply-add rate instead of at the rate of storing an accumulator, ~3x); the last ``Na mod 4`` one by one."""
     Na = A.shape[0]
     a = 0
@@ -212,37 +212,36 @@ def _nb_axle_dots(A, B, x, y, nB, Ax, Ay, Bx, two):
         p0 = p1 = p2 = p3 = q0 = q1 = q2 = q3 = r0 = r1 = r2 = r3 = 0.0
         for j in range(nB):
             xj = x[j]
-            g0, g1, g2, g3 = A[a, j], A[a + 1, j], A[a + 2, j], A[a + 3, j]
-            p0 += g0 * xj
-            p1 += g1 * xj
-            p2 += g2 * xj
-            p3 += g3 * xj
+            p0 += A[a, j] * xj
+            p1 += A[a + 1, j] * xj
+            p2 += A[a + 2, j] * xj
+            p3 += A[a + 3, j] * xj
             r0 += B[a, j] * xj
             r1 += B[a + 1, j] * xj
             r2 += B[a + 2, j] * xj
             r3 += B[a + 3, j] * xj
-            if two:
+            if three:
                 yj = y[j]
-                q0 += g0 * yj
-                q1 += g1 * yj
-                q2 += g2 * yj
-                q3 += g3 * yj
+                q0 += C[a, j] * yj
+                q1 += C[a + 1, j] * yj
+                q2 += C[a + 2, j] * yj
+                q3 += C[a + 3, j] * yj
         Ax[a], Ax[a + 1], Ax[a + 2], Ax[a + 3] = p0, p1, p2, p3
         Bx[a], Bx[a + 1], Bx[a + 2], Bx[a + 3] = r0, r1, r2, r3
-        if two:
-            Ay[a], Ay[a + 1], Ay[a + 2], Ay[a + 3] = q0, q1, q2, q3
+        if three:
+            Cy[a], Cy[a + 1], Cy[a + 2], Cy[a + 3] = q0, q1, q2, q3
         a += 4
     for ax in range(a, Na):
         p = q = r = 0.0
         for j in range(nB):
             p += A[ax, j] * x[j]
             r += B[ax, j] * x[j]
-            if two:
-                q += A[ax, j] * y[j]
+            if three:
+                q += C[ax, j] * y[j]
         Ax[ax] = p
         Bx[ax] = r
-        if two:
-            Ay[ax] = q
+        if three:
+            Cy[ax] = q
 
 
 @jit()
@@ -288,7 +287,7 @@ def _nb_env_solve(e, es, s, work, state, const, track, veh, outs):
         u[j] = a0 * q[es, j] + a2 * qd[es, j] + a3 * qdd[es, j]
         w[j] = a1 * q[es, j] + a4 * qd[es, j] + a5 * qdd[es, j]
     # G w, G u, G' w over the track DOFs (each sum in the order j = 0, 1, ...)
-    _nb_axle_dots(G, Gd, w, u, nB, Gw, GuB, GdwB, True)
+    _nb_axle_dots(G, Gd, G, w, u, nB, Gw, GdwB, GuB, True)
     # ---- vehicle elimination, per vehicle
     for jv in range(Nv):
         oa = jv * na
@@ -424,7 +423,8 @@ def _nb_env_solve(e, es, s, work, state, const, track, veh, outs):
             for j in range(nB):
                 q1[j] -= Z[ax, j] * ra
     # ---- back-substitution of the vehicle DOFs
-    _nb_axle_dots(G, Gd, q1, q1, nB, GxB, GxB, GdxB, False)
+    # G x, G' x and, for the contact forces below, G'' x (into za, free from here on)
+    _nb_axle_dots(G, Gd, Gdd, q1, q1, nB, GxB, GdxB, za, want_c or want_x)
     for jv in range(Nv):
         oa = jv * na
         for ki in range(ni):
@@ -454,12 +454,6 @@ def _nb_env_solve(e, es, s, work, state, const, track, veh, outs):
         # G q'_new = a1 G q_new - G w and G q''_new = a0 G q_new - G u (Newmark: q'_new = a1 q_new - w,
         # q''_new = a0 q_new - u), with G q_new, G' q_new from the back-substitution and G w, G u, G' w
         # from the predictors: one new product (G'' q_new) per axle instead of six
-        for ax in range(Na):
-            za[ax] = 0.0  # (za as scratch: G'' q_new)
-        for j in range(nB):
-            qj = q1[j]
-            for ax in range(Na):
-                za[ax] += Gdd[ax, j] * qj
         for jv in range(Nv):
             oa = jv * na
             oi = nB + jv * ni

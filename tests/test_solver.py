@@ -224,3 +224,38 @@ def test_fast_physics_falls_back_to_exact_with_its_reason(paper):
     assert ref.physics_fallback is None and np.array_equal(res.q, ref.q)
     with pytest.raises(ValueError, match="physics = 'quick' is invalid.*fast.*exact"):
         simulate(sc, physics="quick")
+
+
+def test_axle_dots_equal_the_plain_loop_bit_for_bit():
+    """The Newmark step's axle sums in registers (four axles at a time, the rest one by one) add their terms in
+    the plain loop's order: the same numbers to the bit, for any number of axles."""
+    import numba
+
+    from ttb_env.jit import FASTMATH
+    from ttb_env.solver.step_kernels import _nb_axle_dots
+
+    @numba.njit(fastmath=FASTMATH)
+    def plain(A, B, C, x, y, nB, Ax, Bx, Cy):  # the loop before: accumulators in memory, axles inside
+        for ax in range(A.shape[0]):
+            Ax[ax] = Bx[ax] = Cy[ax] = 0.0
+        for j in range(nB):
+            for ax in range(A.shape[0]):
+                Ax[ax] += A[ax, j] * x[j]
+                Bx[ax] += B[ax, j] * x[j]
+                Cy[ax] += C[ax, j] * y[j]
+
+    rng = np.random.default_rng(5)
+    nB = 37
+    for Na in range(1, 10):
+        A, B, C = (rng.standard_normal((Na, nB + 3)) for _ in range(3))  # (columns past nB are not read)
+        x, y = rng.standard_normal(nB + 12), rng.standard_normal(nB + 12)
+        ref = [np.zeros(Na) for _ in range(3)]
+        plain(A, B, C, x, y, nB, *ref)
+        got = [np.full(Na, np.nan) for _ in range(3)]
+        _nb_axle_dots(A, B, C, x, y, nB, got[0], got[1], got[2], True)
+        for r, g in zip(ref, got):
+            assert np.array_equal(r, g), Na
+        np.testing.assert_allclose(got[0], A[:, :nB] @ x[:nB], rtol=1e-12, atol=1e-12)
+        two = [np.zeros(Na), np.zeros(Na), np.full(Na, 7.0)]
+        _nb_axle_dots(A, B, C, x, y, nB, two[0], two[1], two[2], False)
+        assert np.array_equal(two[0], ref[0]) and np.array_equal(two[1], ref[1]) and np.all(two[2] == 7.0)

@@ -1,6 +1,7 @@
 """The compiled Newmark step of :class:`~ttb_env.solver.batched.BatchedCMSSolver`: one env's step as
 loops (``_nb_env_step``), its drivers (``_nb_env``, ``_nb_steps``, ``_nb_steps_par``), the axle rows by
-quintic Hermite interpolation of the shape table (``_nb_rows``), the vehicle blocks of a suspension
+quintic Hermite interpolation of the shape table (``_nb_rows``), the products of the axle rows with the
+track's state in registers (``_nb_axle_dots``), the vehicle blocks of a suspension
 setting (``_nb_blocks``) and the irregularity spline table (``_nb_put_coefficients``).
 
 Pure functions of plain arrays, compiled by numba (:mod:`ttb_env.jit`); the exact

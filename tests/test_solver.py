@@ -259,3 +259,35 @@ def test_axle_dots_equal_the_plain_loop_bit_for_bit():
         two = [np.zeros(Na), np.zeros(Na), np.full(Na, 7.0)]
         _nb_axle_dots(A, B, C, x, y, nB, two[0], two[1], two[2], False)
         assert np.array_equal(two[0], ref[0]) and np.array_equal(two[1], ref[1]) and np.all(two[2] == 7.0)
+
+
+def test_capacitance_equals_the_plain_loop_bit_for_bit():
+    """The Woodbury capacitance ``W Z^T`` and ``W y`` in registers (two rows by four columns, the rest one sum at a
+    time) add their terms in the plain loop's order: the same numbers to the bit, for any number of axles."""
+    import numba
+
+    from ttb_env.jit import FASTMATH
+    from ttb_env.solver.step_kernels import _nb_capacitance
+
+    @numba.njit(fastmath=FASTMATH)
+    def plain(W, Z, y, nB, S, rhs):  # the loop before: accumulators in memory
+        Na = W.shape[0]
+        S[:, :] = 0.0
+        rhs[:] = 0.0
+        for j in range(nB):
+            for aa in range(Na):
+                rhs[aa] += W[aa, j] * y[j]
+                for bb in range(Na):
+                    S[aa, bb] += W[aa, j] * Z[bb, j]
+
+    rng = np.random.default_rng(6)
+    nB = 37
+    for Na in range(1, 11):
+        W, Z = rng.standard_normal((Na, nB + 2)), rng.standard_normal((Na, nB + 2))
+        y = rng.standard_normal(nB + 5)
+        S0, r0 = np.zeros((Na, Na)), np.zeros(Na)
+        plain(W, Z, y, nB, S0, r0)
+        S1, r1 = np.full((Na, Na), np.nan), np.full(Na, np.nan)
+        _nb_capacitance(W, Z, y, nB, S1, r1)
+        assert np.array_equal(S0, S1) and np.array_equal(r0, r1), Na
+        np.testing.assert_allclose(S1, W[:, :nB] @ Z[:, :nB].T, rtol=1e-12, atol=1e-12)

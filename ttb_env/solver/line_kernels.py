@@ -49,7 +49,7 @@ def _nb_line_rows_c(e, k, state, const, line, tracks, irr, work):
     cfg, P, rk, ramp_, rsin, sxs, stype, scol, Dpsi, px, ph, pseg, cj0, cj1, cmb, cmap, ccol = line
     AR, BB, RR, EZ = tracks
     G, Gd, Gdd, Z, r, rd, rdd, wt, tmp = work[0], work[1], work[2], work[3], work[5], work[6], work[7], work[24], \
-        work[29]
+        work[28]
     c = cfg[e]
     nc = G.shape[1]
     Na = d.shape[0]
@@ -215,7 +215,7 @@ def _nb_line_env_step(e, s, fbuf, ibuf, state, const, line, tracks, veh, irr, ou
     mbt = nB - mr
     ncs = nc + nv
     work = _nb_workspace_at(fbuf, ibuf, Na, nc, ncs, ni, Nv)  # (carved for the compact sizes)
-    st = _view(work[30], 0, (3, 1, ncs))
+    st = _view(work[29], 0, (3, 1, ncs))
     qc, qdc, qddc = st[0], st[1], st[2]
     _nb_line_rows_c(e, k, state, const, line, tracks, irr, work)
     for jj in range(ncs):

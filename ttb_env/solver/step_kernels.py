@@ -1,8 +1,9 @@
 """The compiled Newmark step of :class:`~ttb_env.solver.batched.BatchedCMSSolver`: one env's step as
 loops (``_nb_env_step``), its drivers (``_nb_env``, ``_nb_steps``, ``_nb_steps_par``), the axle rows by
 quintic Hermite interpolation of the shape table (``_nb_rows``), the products of the axle rows with the
-track's state in registers (``_nb_axle_dots``), the vehicle blocks of a suspension
-setting (``_nb_blocks``) and the irregularity spline table (``_nb_put_coefficients``).
+track's state and the Woodbury capacitance matrix in registers (``_nb_axle_dots``, ``_nb_capacitance``), the
+vehicle blocks of a suspension setting (``_nb_blocks``) and the irregularity spline table
+(``_nb_put_coefficients``).
 
 Pure functions of plain arrays, compiled by numba (:mod:`ttb_env.jit`); the exact
 :class:`~ttb_env.solver.cms.CMSSolver` is the reference they are tested against.
@@ -21,7 +22,7 @@ def _nb_workspace_size(Na, nB, n, ni, Nv):
     """``(floats, ints)`` of the scratch of :func:`_nb_workspace_at` (in its order; its last ``3 n`` floats hold the
     line's compact copy of ``q, q', q''``, :func:`~ttb_env.solver.line_kernels._nb_line_env_step`)."""
     nf = 5 * Na * nB + 3 * Na + 2 * n + 5 * Na + ni + Nv * ni + nB + Na * Na + Na + n + 2 * Na + ni + 6 * Na \
-        + nB * nB + nB * Na + max(Na, nB)
+        + nB * nB + max(Na, nB)
     return nf + 3 * n, Na + max(Na, nB)
 
 
@@ -57,13 +58,12 @@ def _nb_workspace_at(buf, ibuf, Na, nB, n, ni, Nv):
     back, o = _cut(buf, o, ni)
     wt, o = _cut2(buf, o, Na, 6)
     Aeff, o = _cut2(buf, o, nB, nB)
-    ZT, o = _cut2(buf, o, nB, Na)
     tmp, o = _cut(buf, o, max(Na, nB))
     qs, o = _cut(buf, o, 3 * n)
     node, oi = _cut(ibuf, 0, Na)
     perm, oi = _cut(ibuf, oi, max(Na, nB))
     return (G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt,
-            Aeff, ZT, node, perm, tmp, qs)
+            Aeff, node, perm, tmp, qs)
 
 
 @jit()
@@ -168,7 +168,7 @@ def _nb_rows(e, k, state, const, table, irr, want_z, work):
     D, Zn, tx, th, l0, lb, hL, hB, nL, nBr = table
     irract = irr[5]
     G, Gd, Gdd, Z, r, rd, rdd, wt, node = work[0], work[1], work[2], work[3], work[5], work[6], work[7], work[24], \
-        work[27]
+        work[26]
     nB = D.shape[2]
     Na = d.shape[0]
     v = speed[e]
@@ -245,6 +245,59 @@ def _nb_axle_dots(A, B, C, x, y, nB, Ax, Bx, Cy, three):
             Cy[ax] = q
 
 
+@jit(inline="always")
+def _nb_capacitance(W, Z, y, nB, S, rhs):
+    """``S = W Z^T`` (Na, Na) and ``rhs = W y`` over the first ``nB`` columns of the axle rows ``W, Z`` (Na, >= nB):
+    every sum in the order ``j = 0, 1, ...`` from 0 (bit for bit the plain loop's), two rows by four columns
+    at a time in registers (8 or 10 independent sums, ~1.5x the loop with its accumulators in memory); the
+    columns past the last four and the last odd row one sum at a time."""
+    Na = W.shape[0]
+    n4 = Na - Na % 4
+    for aa in range(0, Na - Na % 2, 2):
+        for b0 in range(0, n4, 4):
+            c0 = c1 = c2 = c3 = d0 = d1 = d2 = d3 = r = s = 0.0
+            for j in range(nB):
+                w, v = W[aa, j], W[aa + 1, j]
+                z0, z1, z2, z3 = Z[b0, j], Z[b0 + 1, j], Z[b0 + 2, j], Z[b0 + 3, j]
+                c0 += w * z0
+                c1 += w * z1
+                c2 += w * z2
+                c3 += w * z3
+                d0 += v * z0
+                d1 += v * z1
+                d2 += v * z2
+                d3 += v * z3
+                if b0 == 0:
+                    r += w * y[j]
+                    s += v * y[j]
+            S[aa, b0], S[aa, b0 + 1], S[aa, b0 + 2], S[aa, b0 + 3] = c0, c1, c2, c3
+            S[aa + 1, b0], S[aa + 1, b0 + 1], S[aa + 1, b0 + 2], S[aa + 1, b0 + 3] = d0, d1, d2, d3
+            if b0 == 0:
+                rhs[aa], rhs[aa + 1] = r, s
+        for a in range(aa, aa + 2):
+            for bb in range(n4, Na):
+                c = 0.0
+                for j in range(nB):
+                    c += W[a, j] * Z[bb, j]
+                S[a, bb] = c
+            if n4 == 0:
+                r = 0.0
+                for j in range(nB):
+                    r += W[a, j] * y[j]
+                rhs[a] = r
+    if Na % 2:
+        a = Na - 1
+        for bb in range(Na):
+            c = 0.0
+            for j in range(nB):
+                c += W[a, j] * Z[bb, j]
+            S[a, bb] = c
+        r = 0.0
+        for j in range(nB):
+            r += W[a, j] * y[j]
+        rhs[a] = r
+
+
 @jit()
 def _nb_env_step(e, s, work, state, const, table, track, veh, irr, outs):
     """Step ``s`` (index into the history outputs) of env ``e``: one Newmark step (the algorithm of
@@ -282,7 +335,7 @@ def _nb_env_solve(e, es, s, work, state, const, track, veh, outs):
     n = q.shape[1]
     a0, a1, a2, a3, a4, a5 = a[0], a[1], a[2], a[3], a[4], a[5]
     G, Gd, Gdd, Z, W, r, rd, rdd, u, w, Gw, GuB, GdwB, za, zeta, bi, yi, y0, small, rhs, q1, GxB, GdxB, back, wt, \
-        Aeff, ZT, node, perm, tmp, _qs = work
+        Aeff, node, perm, tmp, _qs = work
     # ---- Newmark predictors
     for j in range(n):
         u[j] = a0 * q[es, j] + a2 * qd[es, j] + a3 * qdd[es, j]
@@ -398,22 +451,7 @@ def _nb_env_solve(e, es, s, work, state, const, track, veh, outs):
             for j in range(nB):
                 y0[j] += Z[ax, j] * zt
         # Woodbury capacitance system (Na x Na), Gaussian elimination with partial pivoting
-        for j in range(nB):  # Z^T, so that the capacitance sums below run over contiguous axles
-            for bb in range(Na):
-                ZT[j, bb] = Z[bb, j]
-        # (the track-DOF loop outside: Na + Na^2 independent sums instead of Na dependent chains, each sum
-        # still in the order j = 0, 1, ...)
-        for aa in range(Na):
-            rhs[aa] = 0.0
-            for bb in range(Na):
-                small[aa, bb] = 0.0
-        for j in range(nB):
-            yj = y0[j]
-            for aa in range(Na):
-                waj = W[aa, j]
-                rhs[aa] += waj * yj
-                for bb in range(Na):
-                    small[aa, bb] += waj * ZT[j, bb]
+        _nb_capacitance(W, Z, y0, nB, small, rhs)
         for aa in range(Na):
             small[aa, aa] += 1.0
         _nb_gauss_solve(small, rhs, Na, perm, tmp)

@@ -114,7 +114,6 @@ class EnvCore:
         vehicle = dict(k0=vm.k0, c0=vm.c0, B=np.ascontiguousarray(vm.B, float), delta_s=vm.delta_s,
                        cout=z((1, N, Na)), xout=z((1, N, 2, Na)), k_cmd=z((N, t.Nv, n_e)), c_cmd=z((N, t.Nv, n_e)),
                        f_el=z((N, t.Nv, n_e)), bs_s0=t.bump_s0, bs_k=t.bump_k, bs_dp=t.bump_dp)
-        self._line = t.line is not None
         self.exact = None
         self._exact_views = {}  # (profile, speed, solver) per env: exact_view's
         if physics == "exact":
@@ -377,11 +376,11 @@ class EnvCore:
     def step(self, actions, active):
         """One control interval of the ``active`` envs (``actions``: float64 (N, n_act), C-contiguous);
         returns the transition's ``out`` (N, len(OUT)) (observations land in :attr:`obs`)."""
-        if self.solver is None:  # (the exact physics)
+        if self.physics == "exact":
             return self._step_exact(actions)
-        if self._line:  # spans entering or leaving the model at the interval's start
+        if self.task.line is not None:  # spans entering or leaving the model at the interval's start
             self.solver.switch(active)
-        args = self.A.packed if self._checked else self._packed()
+        args = self._packed()
         if self.n_chunks > 1:
             T.interval_parallel(self.n_chunks, active, actions, self.u_now, self.obs, self.solver.irr.active, *args)
         else:

@@ -219,8 +219,6 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         self.episode_irregularity, self.episode_irregularity_seed = irr, irr_seed
         core = self._core
         core.reset(np.array([0]), [draw])
-        if core.A is not self._arena:
-            self._bind_rows()
         self.solver = core.solver if core.physics == "fast" else core.exact
         self._done = False
         self.speed = v
@@ -228,15 +226,17 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         self.profile = core.episode_profiles[0]
         self.distance = self.task.distance
         self.n_steps_episode = int(core.n_steps_episode[0])
-        out0, sinfo0, obs0 = self._rows
+        out0, sinfo0, obs0 = self._env_rows()
         return obs0.copy(), _reset_info(out0.tolist(), sinfo0.copy())
 
-    def _bind_rows(self):
-        """Views of env 0's rows of the core's ``out``, ``sinfo`` and ``obs`` (what a step reads), of its current
-        arena."""
+    def _env_rows(self):
+        """Views of env 0's rows of the core's ``out``, ``sinfo`` and ``obs`` (what a step reads), bound again
+        where the core packed a new arena."""
         core = self._core
-        self._arena = core.A
-        self._rows = core.A._views["out"][0], core.settings_rows()[0], core.obs[0]
+        if core.A is not self._arena:
+            self._arena = core.A
+            self._rows = core.A._views["out"][0], core.settings_rows()[0], core.obs[0]
+        return self._rows
 
     @property
     def scenario(self):
@@ -256,9 +256,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         a = self.task.actions(action, self._act_shape)
         core = self._core
         core.step(a[None], self._active)
-        if core.A is not self._arena:
-            self._bind_rows()
-        out0, sinfo0, obs0 = self._rows
+        out0, sinfo0, obs0 = self._env_rows()
         o = out0.tolist()
         if o[_BAD]:
             raise ValueError(f"action = {a!r} is invalid: every command must be finite, in [-1, 1]")

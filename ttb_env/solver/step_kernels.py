@@ -250,10 +250,10 @@ def _nb_capacitance(W, Z, y, nB, S, rhs):
     """``S = W Z^T`` (Na, Na) and ``rhs = W y`` over the first ``nB`` columns of the axle rows ``W, Z`` (Na, >= nB):
     every sum in the order ``j = 0, 1, ...`` from 0 (bit for bit the plain loop's), two rows by four columns
     at a time in registers (8 or 10 independent sums, ~1.5x the loop with its accumulators in memory); the
-    columns past the last four and the last odd row one sum at a time."""
+    entries outside those blocks (the columns past the last four, the last odd row) one sum at a time."""
     Na = W.shape[0]
-    n4 = Na - Na % 4
-    for aa in range(0, Na - Na % 2, 2):
+    n2, n4 = Na - Na % 2, Na - Na % 4
+    for aa in range(0, n2, 2):
         for b0 in range(0, n4, 4):
             c0 = c1 = c2 = c3 = d0 = d1 = d2 = d3 = r = s = 0.0
             for j in range(nB):
@@ -274,28 +274,17 @@ def _nb_capacitance(W, Z, y, nB, S, rhs):
             S[aa + 1, b0], S[aa + 1, b0 + 1], S[aa + 1, b0 + 2], S[aa + 1, b0 + 3] = d0, d1, d2, d3
             if b0 == 0:
                 rhs[aa], rhs[aa + 1] = r, s
-        for a in range(aa, aa + 2):
-            for bb in range(n4, Na):
-                c = 0.0
-                for j in range(nB):
-                    c += W[a, j] * Z[bb, j]
-                S[a, bb] = c
-            if n4 == 0:
-                r = 0.0
-                for j in range(nB):
-                    r += W[a, j] * y[j]
-                rhs[a] = r
-    if Na % 2:
-        a = Na - 1
-        for bb in range(Na):
+    for a in range(Na):
+        for bb in range(0 if a >= n2 else n4, Na):
             c = 0.0
             for j in range(nB):
                 c += W[a, j] * Z[bb, j]
             S[a, bb] = c
-        r = 0.0
-        for j in range(nB):
-            r += W[a, j] * y[j]
-        rhs[a] = r
+        if a >= n2 or n4 == 0:
+            r = 0.0
+            for j in range(nB):
+                r += W[a, j] * y[j]
+            rhs[a] = r
 
 
 @jit()

@@ -25,6 +25,7 @@ from ..solver.batched import BatchedCMSSolver
 from ..solver.batched_line import BatchedLineSolver
 from ..solver.cms import CMSSolver
 from ..solver.line import LineSolver
+from . import snapshot
 from . import transition as T
 from .observation import (A_SCALE, INFO_KEYS, LINE_SCALE, PREVIEW_SCALE, RATE_SCALE, SETTING_INFO_KEYS, SPEED_SCALE,
                           VEL_HP_HZ, VEL_SCALE)
@@ -75,6 +76,10 @@ class EnvCore:
         self.speed = np.zeros(N)
         self.n_steps_episode = np.zeros(N, np.int64)
         self.episode_profiles = [None] * N
+        self.episode_token = np.zeros(N, np.int64)  # each env's episode (:mod:`.snapshot`; 0: none yet)
+        self._episode_tables = [None] * N  # each env's episode tables as a snapshot holds them (made on demand)
+        self.records_valid = np.ones(N, bool)  # False: restored from a snapshot without its records
+        self.config_digest = snapshot.config_digest(t.config)
         filt = comfort.WeightingFilter(t.fs, "Wk")
         self.sos = np.ascontiguousarray(filt.sos)
         # the reward's own filter when it is not Wk (EN 12299 Wb); else an unused cascade
@@ -271,6 +276,8 @@ class EnvCore:
         if self._preview_samples(min(vs)) > self.E.pv_buf.shape[1]:  # and a longer preview record
             self._grow_records(self.E.rec_az.shape[1], self._preview_samples(min(vs)))
         self.E.n_tot[idx] = n_tot
+        self.episode_token[idx] = snapshot.new_tokens(len(idx))
+        self.records_valid[idx] = True
         if self.physics == "exact":
             return self._reset_exact(*draws[0])
         profiles = self._profiles(draws)
@@ -371,6 +378,16 @@ class EnvCore:
         P.cout[0, 0] = s.contact_forces()
         P.xout[0, 0, 0], P.xout[0, 0, 1] = s.axle_state()
 
+    # ---------------------------------------------------------------- snapshots
+
+    def get_state(self, i: int = 0, records: bool = True, python: dict | None = None):
+        """The state of env ``i`` (:func:`ttb_env.envs.snapshot.get_state`)."""
+        return snapshot.get_state(self, i, records, python)
+
+    def set_state(self, state, idx):
+        """Envs ``idx`` continue from ``state`` (:func:`ttb_env.envs.snapshot.set_state`)."""
+        snapshot.set_state(self, state, idx)
+
     # ---------------------------------------------------------------- steps
 
     def step(self, actions, active):
@@ -448,6 +465,8 @@ class EnvCore:
         [m/s²] (worst car; an episode shorter than one 5 s block counts as one block of its own length; NaN for a
         non-finite record), the EN 1990 comfort level of the peak body acceleration."""
         E, fs = self.E, self.task.fs
+        if not self.records_valid[i]:  # restored without its records: what they give is unknown
+            return math.nan, math.nan, math.nan, math.nan, comfort.en1990_comfort_level(float(E.peak_az[i].max()))
         nrec = min(E.rec_i[i], E.n_tot[i])
         rec, deck = E.rec_az[i, :nrec], E.rec_deck[i, :nrec]
         # records of a finite run (the rule): Sperling's computation without re-validating its input and the

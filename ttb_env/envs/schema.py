@@ -64,6 +64,28 @@ CFG = ("k_lo", "k_hi", "c_lo", "c_hi", "stroke_limit", "a_ref", "w_pitch", "w_st
 OUT = INFO_KEYS + ("reward", "safety_violation", "lift_off", "over_stroke", "done", "clipped", "bad_action")
 
 
+#: the fields that hold one env's state (what a snapshot, :mod:`ttb_env.envs.snapshot`, copies), each with the axis
+#: that indexes the envs: env ``e``'s block is entries ``e w .. (e + 1) w`` along it, ``w = shape[axis] // N``
+#: (one entry for most; the Wk and Wb filter states ``fz``, ``fz_r`` hold ``2 Nv`` columns per env).  The other
+#: fields are the task's constants, the episode's tables (:data:`EPISODE_FIELDS`), the records
+#: (:data:`RECORD_FIELDS`) or scratch.
+STATE_AXES = {
+    **dict.fromkeys(("v_est", "sum_az2", "sum_aw2", "peak_az", "bridge_acc_peak", "bridge_disp_peak", "min_contact",
+                     "max_stroke", "effort_sum", "out", "min_q_ratio", "bump_peak", "pv_buf", "sinfo", "elapsed",
+                     "n_clipped", "rec_i", "n_tot", "bump_on", "bump_n", "pv_n"), 0),
+    "fz": 1, "fz_r": 1,
+    **dict.fromkeys(("q", "qd", "qdd", "speed", "x0", "t_start", "k", "c", "k_cmd", "c_cmd", "f_el", "step_index",
+                     "line_cfg"), 0),
+    "cout": 1, "xout": 1,
+    **dict.fromkeys(("Kii", "Kia", "Kaa", "Cii", "Cia", "Caa", "fi0", "fa0", "Aii_inv", "R", "RAi", "Wg", "Wgd",
+                     "pending"), 0),
+}
+#: an episode's tables, set at its reset and read only until the next (the irregularity splines; env axis 0)
+EPISODE_FIELDS = ("irrC", "irrxb", "irrx0", "irrh", "irrn")
+#: the episode's records (env axis 0, time axis 1; filled up to ``rec_i``): what the end-of-episode metrics read
+RECORD_FIELDS = ("rec_az", "rec_deck")
+
+
 GROUPS = {"env": (ENV_F, ENV_I, ENV_S), "phys": (PHYS_F, PHYS_I, PHYS_S), "fast": (FAST_F, FAST_I, FAST_S)}
 #: the groups in their order in an arena (the exact physics packs the first two only)
 ORDER = ("env", "phys", "fast")

@@ -265,6 +265,35 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         info = _last_info(o, s, core.final_info(0)) if done else _step_info(o, s)
         return obs0.copy(), o[_REWARD], done, False, info
 
+    # ---------------------------------------------------------------- snapshots
+
+    def get_state(self, records: bool = True):
+        """An opaque, picklable snapshot of the env (:mod:`ttb_env.envs.snapshot`): its physics, actuators,
+        filters, metrics, observation, generator and, unless ``records=False`` (planning: cheaper; the episode's
+        Sperling, N_MV, Cc and EN 1990 values are then NaN at its end), the records of the episode so far.
+        ``backend="compiled"`` only."""
+        if self.solver is None:
+            raise RuntimeError("call reset() before get_state()")
+        return self._core.get_state(0, records, python=dict(
+            rng=self.np_random.bit_generator.state, done=self._done, irregularity=self.episode_irregularity,
+            irregularity_seed=self.episode_irregularity_seed))
+
+    def set_state(self, state):
+        """Continue from ``state`` (:meth:`get_state` of an env of the same configuration): the steps that follow
+        are those that followed the snapshot, bit for bit.  Another configuration's state raises ``ValueError``."""
+        core = self._core
+        core.set_state(state, [0])
+        py = state.python
+        self.np_random.bit_generator.state = py["rng"]
+        self._done = py["done"]
+        self.episode_irregularity, self.episode_irregularity_seed = py["irregularity"], py["irregularity_seed"]
+        self.solver = core.solver
+        self.speed = float(core.speed[0])
+        self.profile = core.episode_profiles[0]
+        self.distance = self.task.distance
+        self.n_steps_episode = int(core.n_steps_episode[0])
+        self._scenario = None
+
     def render(self):
         if self.render_mode != "rgb_array":
             return None

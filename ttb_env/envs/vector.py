@@ -184,6 +184,34 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"hold: mask must be a bool array of shape ({self.num_envs},), got {mask!r}")
         self._held |= mask
 
+    def get_state(self, i: int = 0, records: bool = True):
+        """A snapshot of sub-env ``i`` (as :meth:`TrainTrackBridgeEnv.get_state`)."""
+        if not self._started:
+            raise RuntimeError("call reset() before get_state()")
+        rng = self._np_randoms[i]
+        return self.core.get_state(int(i), records, python=dict(
+            rng=rng.bit_generator.state, done=bool(self._autoreset[i]), irregularity=self.episode_irregularity[i],
+            irregularity_seed=int(self.episode_irregularity_seed[i])))
+
+    def set_state(self, state, idx):
+        """Sub-envs ``idx`` (an int or ints) continue from ``state``, a snapshot of a single env (or of a sub-env)
+        of the same configuration: N candidate futures of one state in one batched call.  A state whose episode
+        had ended is reset at the next step (NEXT_STEP autoreset); held sub-envs among ``idx`` are released.
+        Before the first ``reset()``, ``idx`` must name every sub-env."""
+        idx = np.atleast_1d(np.asarray(idx, np.intp))
+        if not self._started and set(idx.tolist()) != set(range(self.num_envs)):
+            raise RuntimeError("call reset() before set_state() of some sub-envs (or set every sub-env)")
+        self.core.set_state(state, idx)
+        py = state.python
+        for i in idx:
+            rng = self._np_randoms[i] = np.random.Generator(np.random.PCG64())
+            rng.bit_generator.state = py["rng"]
+            self.episode_irregularity[i] = py["irregularity"]
+        self.episode_irregularity_seed[idx] = py["irregularity_seed"]
+        self._autoreset[idx] = py["done"]
+        self._held[idx] = False
+        self._started = True
+
     def _settings(self, info):
         """``info`` with every sub-env's actual suspension settings (after any reset), (N, Nv, n_ctrl) each."""
         for k, v in self.core.settings_info().items():

@@ -148,6 +148,15 @@ class BatchedCMSSolver:
 
     # ---------------------------------------------------------------- set-up
 
+    def env_state(self) -> dict:
+        """The solver's own per-env arrays (env axis 0) that an env's snapshot holds beside the env's arena
+        (:mod:`ttb_env.envs.snapshot`): whether each env's irregularity is active."""
+        return {"irr_active": self.irr.active}
+
+    def state_restored(self):
+        """Forget what was derived from the state (the cached axle rows): a snapshot wrote into it."""
+        self._rows_cache = self._rows_idx_cache = None
+
     def _setup_track_model(self, track_model):
         """The track model (``self.tb``): the given one or the scenario's."""
         sc = self.scenario

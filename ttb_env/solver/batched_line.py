@@ -240,6 +240,11 @@ class BatchedLineSolver(BatchedCMSSolver):
             raise RuntimeError(f"BatchedLineSolver: no configuration for x = {x!r}")  # (cannot happen)
         return i
 
+    def env_state(self) -> dict:
+        """:meth:`BatchedCMSSolver.env_state` and the configuration plan: the block start at which each env
+        looks at its configuration again, and its count of switches."""
+        return {**super().env_state(), "k_next": self._k_next, "switches": self.switches}
+
     def switch(self, mask=None):
         """Change the configuration of the envs of ``mask`` (a boolean array over the envs; default all) that are
         at a block start and need another: zero the slots that change owner, keep the rest of the state, solve

@@ -76,22 +76,13 @@ def new_tokens(n: int) -> np.ndarray:
     return np.frombuffer(os.urandom(8 * n), np.int64) & np.int64(2 ** 62 - 1) | np.int64(1)
 
 
-def _blocks(a, axis, n_envs):
-    """``a`` viewed with its env axis split into ``(n_envs, w)``: ``view[..., e, ...]`` is env ``e``'s block."""
-    shape = a.shape
-    return a.reshape(shape[:axis] + (n_envs, shape[axis] // n_envs) + shape[axis + 1:])
-
-
-def _row(a, axis, n_envs, i):
-    """A copy of env ``i``'s block of ``a`` (its env axis kept, of length ``w``)."""
-    return np.take(_blocks(a, axis, n_envs), i, axis=axis).copy()
-
-
-def _put(a, axis, n_envs, idx, block):
-    """Write ``block`` (one env's) into envs ``idx`` of ``a``."""
-    view = _blocks(a, axis, n_envs)
-    where = (slice(None),) * axis + (idx,)
-    view[where] = np.expand_dims(block, axis)
+def _block(axis, n_envs, shape, i):
+    """The index of env ``i``'s block in an array of ``shape`` whose env axis is ``axis``: entries
+    ``i w .. (i + 1) w`` along it, ``w = shape[axis] // n_envs`` (axis 0: just ``i``)."""
+    if axis == 0:
+        return i
+    w = shape[axis] // n_envs
+    return (slice(None),) * axis + (slice(i * w, (i + 1) * w),)
 
 
 def get_state(core, i: int = 0, records: bool = True, python: dict | None = None) -> EnvState:
@@ -106,13 +97,13 @@ def get_state(core, i: int = 0, records: bool = True, python: dict | None = None
     if tables is None or tables.token != core.episode_token[i]:
         arrays = {}
         for name in EPISODE_FIELDS:
-            a = _row(V[name], 0, N, i)
+            a = np.array(V[name][i])  # (a copy; 0-d for a scalar per env)
             a.flags.writeable = False
             arrays[name] = a
         tables = core._episode_tables[i] = EpisodeTables(int(core.episode_token[i]), arrays,
                                                          core.episode_profiles[i], float(core.speed[i]),
                                                          int(core.n_steps_episode[i]))
-    fields = {name: _row(V[name], axis, N, i) for name, axis in STATE_AXES.items()}
+    fields = {name: V[name][_block(axis, N, V[name].shape, i)].copy() for name, axis in STATE_AXES.items()}
     solver = {name: a[i].copy() for name, a in core.solver.env_state().items()}
     recs = None
     if records:
@@ -146,13 +137,13 @@ def set_state(core, state: EnvState, idx) -> None:
     if idx.min() < 0 or idx.max() >= N:
         raise ValueError(f"idx = {idx.tolist()!r} is invalid: valid range is [0, {N - 1}]")
     tables = state.tables
-    need = tables.arrays["irrC"].shape[1]
+    need = tables.arrays["irrC"].shape[0]
     if need > core.solver.irr.C.shape[1]:  # a longer table than this core's: grow it (rebinds: packed again)
         core.solver.irr._grow(need)
         core._checked = False
     if state.records is not None and state.records["rec_az"].shape[0] > core.E.rec_az.shape[1]:
         core._grow_records(state.records["rec_az"].shape[0])
-    n_tot = int(state.fields["n_tot"][0])
+    n_tot = int(state.fields["n_tot"])
     if n_tot > core.E.rec_az.shape[1]:
         core._grow_records(n_tot)
     core._packed()  # (packed again where an array grew)
@@ -162,11 +153,11 @@ def set_state(core, state: EnvState, idx) -> None:
         for name, a in tables.arrays.items():
             tgt = V[name]
             if tgt.ndim == 1:
-                tgt[new] = a[0]
+                tgt[new] = a
             else:
-                m = a.shape[1]
-                tgt[new, :m] = a[0]
-                tgt[new, m:] = 0.0 if name == "irrC" else a[0, -1]
+                m = a.shape[0]
+                tgt[new, :m] = a
+                tgt[new, m:] = 0.0 if name == "irrC" else a[-1]
         core.episode_token[new] = tables.token
         for e in new:
             core.episode_profiles[e] = tables.profile
@@ -174,7 +165,12 @@ def set_state(core, state: EnvState, idx) -> None:
         core.speed[new] = tables.speed
         core.n_steps_episode[new] = tables.n_steps
     for name, axis in STATE_AXES.items():
-        _put(V[name], axis, N, idx, state.fields[name])
+        a, block = V[name], state.fields[name]
+        if axis == 0:
+            a[idx] = block
+        else:
+            for e in idx:
+                a[_block(axis, N, a.shape, e)] = block
     for name, a in core.solver.env_state().items():
         a[idx] = state.solver[name]
     if state.records is not None:

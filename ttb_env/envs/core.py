@@ -388,6 +388,15 @@ class EnvCore:
         """Envs ``idx`` continue from ``state`` (:func:`ttb_env.envs.snapshot.set_state`)."""
         snapshot.set_state(self, state, idx)
 
+    def override_track(self, idx, x_from, x_to, tables, fade):
+        """Envs ``idx`` ride another episode's track on ``[x_from, x_to]`` [m] (:func:`ttb_env.envs.snapshot.
+        override_track`); returns what :meth:`restore_track` takes."""
+        return snapshot.override_track(self, idx, x_from, x_to, tables, fade)
+
+    def restore_track(self, saved):
+        """Undo :meth:`override_track`."""
+        snapshot.restore_track(self, saved)
+
     # ---------------------------------------------------------------- steps
 
     def step(self, actions, active):

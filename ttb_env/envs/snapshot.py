@@ -25,6 +25,7 @@ another configuration (any key of the id's config, so another id or version too)
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 from dataclasses import dataclass
 
@@ -181,3 +182,37 @@ def set_state(core, state: EnvState, idx) -> None:
     core.u_now[idx] = state.python["u_now"]
     core.obs[idx] = state.python["obs"]
     core.solver.state_restored()
+
+
+def override_track(core, idx, x_from: float, x_to: float, tables: EpisodeTables, fade: float):
+    """Envs ``idx`` (of one episode, as :func:`set_state` leaves them) ride on ``[x_from, x_to]`` [m] the track of
+    ``tables`` (another episode's, on the same grid: the same speed and spectrum) instead of their own, faded in
+    over ``fade`` [m] from ``x_from`` (a raised cosine); their own track elsewhere.  What a planner that knows the
+    track only up to ``x_from`` rides.  Returns what :func:`restore_track` needs to undo it."""
+    idx = np.atleast_1d(np.asarray(idx, np.intp))
+    core._packed()
+    V = core.A._views
+    e = int(idx[0])
+    if np.any(core.episode_token[idx] != core.episode_token[e]):
+        raise ValueError(f"idx = {idx.tolist()!r} is invalid: every env must hold one episode (set_state first)")
+    m = int(V["irrn"][e])
+    xb, alt_xb = V["irrxb"][e, :m + 1], tables.arrays["irrxb"]
+    if alt_xb.shape[0] < m + 1 or not np.array_equal(alt_xb[:m + 1], xb):
+        raise ValueError("tables are invalid: their grid is not the envs' (valid: an episode of the same speed "
+                         "and spectrum)")
+    if not (math.isfinite(fade) and fade > 0.0):
+        raise ValueError(f"fade = {fade!r} is invalid: valid range is (0, inf) [m]")
+    j0 = int(np.clip(np.searchsorted(xb, x_from) - 1, 0, m))
+    j1 = int(np.clip(np.searchsorted(xb, x_to) + 1, j0, m))
+    C = V["irrC"]
+    own = C[e, j0:j1].copy()
+    mid = 0.5 * (xb[j0:j1] + xb[j0 + 1:j1 + 1])
+    w = 0.5 - 0.5 * np.cos(np.pi * np.clip((mid - x_from) / fade, 0.0, 1.0))
+    C[idx, j0:j1] = own + w[:, None] * (tables.arrays["irrC"][j0:j1] - own)
+    return idx, j0, j1, own
+
+
+def restore_track(core, saved) -> None:
+    """Undo :func:`override_track` (``saved``: what it returned)."""
+    idx, j0, j1, own = saved
+    core.A._views["irrC"][idx, j0:j1] = own

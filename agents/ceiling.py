@@ -1,0 +1,224 @@
+"""The clairvoyant ceiling: how much better than skyhook a controller of the same dampers can ride.
+
+:class:`CeilingPlanner` is a receding-horizon cross-entropy method (CEM) over the command sequence.  It plans on
+a vector env of the episode's own configuration, from snapshots of the real env (:mod:`ttb_env.envs.snapshot`), so
+it knows the exact model, the actuator lags and rate limits, the bump stops and the true track ahead.  What it
+optimises is what the benchmark ranks: the worst car's ISO 2631-1 ``Wk``-weighted r.m.s. acceleration ``a_w``
+of the episode (``info["a_w"]``, the episode so far plus the horizon), with a safety violation (wheel lift-off,
+over-stroke) as an infinite cost.
+
+The plan is a sequence of command *offsets* added to skyhook's commands (:class:`agents.baselines.Skyhook`, its
+tuned defaults), held for ``block`` seconds each over ``horizon`` seconds, every command of every car (stiffness
+and damping; with ``controlled="all"`` the primary elements too).  Each ``replan`` seconds the planner draws
+``n_samples`` sequences around its mean (warm-started from the previous plan, shifted), keeps the ``n_elite`` best
+and refits, ``n_iters`` times; the zero offset (skyhook itself) and the mean are always among the samples, so a
+plan is never worse than skyhook over its own horizon.  The real env then runs the best plan's first ``replan``
+seconds.  Expensive by design: ``n_samples x n_iters x horizon / replan`` sub-env steps per env step.
+
+With ``preview`` = D [m] the planner knows the true track only D m ahead of the train's front axle: beyond,
+each plan's future rides a track drawn from the same spectrum with another seed (one draw per replan, faded
+in over :data:`FADE` m), so ``preview = 0`` is the no-preview ceiling of this planner.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+
+import gymnasium as gym
+import numpy as np
+
+import ttb_env  # noqa: F401  (registers the ids)
+
+from .baselines import Skyhook
+
+#: fade-in length of the unknown track beyond the preview distance [m]
+FADE = 5.0
+
+
+@dataclass(frozen=True)
+class CeilingConfig:
+    """The planner's settings (SI units).
+
+    horizon [s], block [s] (offsets held), replan [s] (executed of each plan), n_samples, n_iters, n_elite,
+    sigma (initial standard deviation of the offsets [command units]), sigma_min (its floor), preview [m] of true
+    track known ahead of the front axle (``inf``: all of it), seed (the planner's own random numbers)."""
+
+    horizon: float = 1.0
+    block: float = 0.1
+    replan: float = 0.2
+    n_samples: int = 16
+    n_iters: int = 2
+    n_elite: int = 4
+    sigma: float = 0.5
+    sigma_min: float = 0.05
+    preview: float = math.inf
+    seed: int = 0
+
+    def __post_init__(self):
+        for name, lo in (("horizon", 0.0), ("block", 0.0), ("replan", 0.0), ("sigma", 0.0)):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > lo):
+                raise ValueError(f"{name} = {v!r} is invalid: valid range is ({lo}, inf)")
+        if not self.sigma_min >= 0.0:
+            raise ValueError(f"sigma_min = {self.sigma_min!r} is invalid: valid range is [0, inf)")
+        if not self.preview >= 0.0:
+            raise ValueError(f"preview = {self.preview!r} is invalid: valid range is [0, inf] [m]")
+        if not 2 <= self.n_samples <= 4096:
+            raise ValueError(f"n_samples = {self.n_samples!r} is invalid: valid range is [2, 4096]")
+        if not 1 <= self.n_iters <= 100:
+            raise ValueError(f"n_iters = {self.n_iters!r} is invalid: valid range is [1, 100]")
+        if not 1 <= self.n_elite <= self.n_samples:
+            raise ValueError(f"n_elite = {self.n_elite!r} is invalid: valid range is [1, n_samples]")
+
+
+class CeilingPlanner:
+    """The planner for episodes of ``env_id`` with ``env_kwargs`` (:class:`CeilingConfig` ``config``)."""
+
+    def __init__(self, env_id: str = "ttb_env/Line-v1", env_kwargs: dict | None = None,
+                 config: CeilingConfig = CeilingConfig()):
+        self.env_id, self.env_kwargs, self.config = env_id, dict(env_kwargs or {}), config
+        self.env = gym.make(env_id, **self.env_kwargs).unwrapped
+        self.vec = gym.make_vec(env_id, num_envs=config.n_samples, vectorization_mode="vector_entry_point",
+                                **self.env_kwargs).unwrapped
+        self.sky = Skyhook.from_env(self.env)
+        dt = self.env.config["control_interval"]
+        self.steps = dict(block=_steps(config.block, dt, "block"), replan=_steps(config.replan, dt, "replan"),
+                          horizon=_steps(config.horizon, dt, "horizon"))
+        self.n_blocks = -(-self.steps["horizon"] // self.steps["block"])
+        self.n_act = self.env.action_space.shape[0]
+        self.rng = np.random.default_rng(config.seed)
+        self.sub_steps = 0  # sub-env steps of the planner so far
+
+    # ------------------------------------------------------------ one plan
+
+    def _rollouts(self, state, obs, sky_state, offsets, track):
+        """The cost of each offset sequence (S, n_blocks, n_act) from ``state``: the worst car's episode ``a_w``
+        [m/s²] at the horizon's end (at the episode's end if sooner; inf at a safety violation)."""
+        vec, S = self.vec, len(offsets)
+        vec.set_state(state, np.arange(S))
+        if track is not None:
+            track.apply()
+        obs = np.repeat(obs[None], S, axis=0)
+        st = np.repeat(sky_state[None], S, axis=0)
+        cost = np.full(S, np.nan)
+        alive = np.ones(S, bool)
+        b = self.steps["block"]
+        for k in range(self.steps["horizon"]):
+            a, st = self.sky.predict(obs, state=st, episode_start=np.zeros(S, bool))
+            a = np.clip(a + offsets[:, k // b], -1.0, 1.0).astype(np.float32)
+            obs, _, term, _, info = vec.step(a)
+            self.sub_steps += int(alive.sum())
+            end = term & alive
+            if end.any():
+                cost[end] = np.where(info["safety_violation"][end], np.inf, info["a_w"][end])
+                vec.hold(end)
+                alive &= ~end
+                if not alive.any():
+                    break
+        cost[alive] = info["a_w"][alive]
+        if track is not None:
+            track.restore()
+        return cost
+
+    def plan(self, state, obs, sky_state, mean, x_front=None, track=None):
+        """The best offset sequence from ``state`` (CEM around ``mean``, (n_blocks, n_act)) and its cost."""
+        c = self.config
+        sigma = np.full_like(mean, c.sigma)
+        best, best_cost = np.zeros_like(mean), math.inf
+        for it in range(c.n_iters):
+            offs = mean + sigma * self.rng.standard_normal((c.n_samples,) + mean.shape)
+            offs[0] = mean
+            if it == 0:
+                offs[1] = 0.0  # skyhook itself
+            offs = np.clip(offs, -2.0, 2.0)
+            cost = self._rollouts(state, obs, sky_state, offs, track)
+            order = np.argsort(cost, kind="stable")
+            if cost[order[0]] < best_cost:
+                best, best_cost = offs[order[0]].copy(), float(cost[order[0]])
+            elite = offs[order[:c.n_elite]]
+            mean = elite.mean(axis=0)
+            sigma = np.maximum(elite.std(axis=0), c.sigma_min)
+        return best, best_cost
+
+    def _alt_env(self, options, alt_seed, seed):
+        """A single env at the start of an episode of the real one's speed and spectrum but another track (an
+        irregularity seed of its own, derived from the episode's ``seed`` and ``alt_seed``)."""
+        if not hasattr(self, "_alt"):
+            self._alt = gym.make(self.env_id, **self.env_kwargs).unwrapped
+        env = self.env
+        irr_seed = int(np.random.SeedSequence([int(seed), int(alt_seed), 7]).generate_state(1)[0])
+        self._alt.reset(seed=0, options=dict(speed=float(env.speed), irregularity=env.episode_irregularity,
+                                             irregularity_seed=irr_seed))
+        return self._alt
+
+    # ------------------------------------------------------------ one episode
+
+    def episode(self, seed: int, options: dict | None = None) -> dict:
+        """Ride one episode (``reset(seed=seed, options=options)``) with the planner; returns the last step's
+        ``info`` values (numbers), the worst car's ``a_w`` [m/s²], and the cost: env steps, planner sub-env steps,
+        wall time [s]."""
+        env, c = self.env, self.config
+        t0, sub0 = time.perf_counter(), self.sub_steps
+        obs, info = env.reset(seed=seed, options=options)
+        self.sky.reset()
+        sky_state = np.zeros((env.Nv, 4))
+        mean = np.zeros((self.n_blocks, self.n_act))
+        n_env, done, b, r = 0, False, self.steps["block"], self.steps["replan"]
+        ret = 0.0
+        alt_seed = 0
+        while not done:
+            state = env.get_state(records=False)
+            track = None
+            if math.isfinite(c.preview):
+                alt_seed += 1
+                track = _UnknownTrack(self, state, seed, options, alt_seed)
+            best, _ = self.plan(state, obs, sky_state, mean, track=track)
+            for k in range(r):
+                a, sky_state = self.sky.predict(obs, state=sky_state, episode_start=False)
+                a = np.clip(a + best[k // b], -1.0, 1.0).astype(np.float32)
+                obs, rew, done, _, info = env.step(a)
+                ret += rew
+                n_env += 1
+                if done:
+                    break
+            shift = r // b  # (the blocks executed)
+            mean = np.concatenate([best[shift:], np.zeros((shift,) + best.shape[1:])])
+        out = {k: float(v) for k, v in info.items() if np.ndim(v) == 0 and not isinstance(v, str)}
+        out.update(ret=ret, env_steps=n_env, planner_steps=self.sub_steps - sub0, wall_s=time.perf_counter() - t0,
+                   config=asdict(c))
+        return out
+
+
+class _UnknownTrack:
+    """The planner's future beyond the preview: the candidate sub-envs ride, from ``preview`` m ahead of the
+    front axle on, a track of the same spectrum drawn with another seed (faded in over :data:`FADE` m)."""
+
+    def __init__(self, planner, state, seed, options, alt_seed):
+        self.vec, self.planner = planner.vec, planner
+        ref = planner._alt_env(options, alt_seed, seed)
+        self.alt = ref.get_state(records=False).tables
+        self.x_cut = max(_front(state) + planner.config.preview, 0.0)
+        self.x_end = self.x_cut + planner.config.horizon * state.tables.speed + 2.0 * FADE
+
+    def apply(self):
+        self._saved = self.vec.core.override_track(np.arange(self.vec.num_envs), self.x_cut, self.x_end,
+                                                   self.alt, FADE)
+
+    def restore(self):
+        self.vec.core.restore_track(self._saved)
+
+
+def _front(state) -> float:
+    """The front axle's position [m] in ``state``."""
+    f = state.fields
+    return float(f["x0"] + f["speed"] * (f["t_start"] + f["step_index"] * state.config["dt"]))
+
+
+def _steps(seconds, dt, name):
+    n = int(round(seconds / dt))
+    if n < 1 or abs(n * dt - seconds) > 1e-9 * max(1.0, seconds):
+        raise ValueError(f"{name} = {seconds!r} is invalid: valid values are positive multiples of the control "
+                         f"interval {dt!r} s")
+    return n

@@ -74,6 +74,14 @@ def default_config() -> dict:
         "preview": 0,                  # preview samples per bogie (0: none): the first car's front-bogie vertical
                                        # acceleration where each other bogie will be, 0 .. preview_horizon ahead
         "preview_horizon": 10.0,       # [m] ahead of each bogie; at most the bogie distance (a full car only)
+        # ---- track preview (the v2 ids; estimates and sources in docs/environments.md, "Track preview")
+        "track_preview_points": 0,     # points per car of the surveyed vertical track profile (longitudinal level,
+                                       # positive downwards) ahead of the car's leading wheelset (0: none) [-]
+        "track_preview_distance": 50.0,  # the points lie 0 .. this far ahead of the leading wheelset [m]
+        "track_preview_spacing": 0.25,   # sampling interval of the survey (linear between its points) [m]
+        "track_preview_noise": 0.5e-3,   # r.m.s. survey error, independent at every survey point [m]
+        "track_preview_position_error": 1.0,  # r.m.s. of the train's position error along the track, one draw
+                                       # per episode (odometry between balises) [m]
     }
 
 
@@ -86,6 +94,9 @@ _PAPER = {
 _AS_BUILT = {"actuator": "lag", "bump_stops": True}
 _LINE = {"line": "default", "mb": 5, "mr": 31}
 _VIADUCT = {"line": "viaduct-10x24", "mb": 5, "mr": 31}
+#: the surveyed track ahead in the observation (new in the v2 ids): K points per car over
+#: track_preview_distance (the survey's defaults in default_config)
+_TRACK_PREVIEW = {"track_preview_points": 10}
 _FULLCAR = {"n_vehicles": 4, "irregularity": "german-high", "speed_range": (40.0, 100.0)}
 
 ENV_CONFIGS = {
@@ -106,6 +117,11 @@ ENV_CONFIGS = {
     "ttb_env/Viaduct-v1": {**_VIADUCT, **_AS_BUILT},
     "ttb_env/TrainTrackBridge-v1": dict(_AS_BUILT),
     "ttb_env/FullCarComfort-v1": {**_FULLCAR, **_AS_BUILT},
+    # ---- v2: the v1 tasks with the surveyed track ahead of every car in the observation (a survey with errors:
+    # noise and a position error per episode; not the ridden rail, no deck deflection)
+    "ttb_env/Line-v2": {**_LINE, **_AS_BUILT, **_TRACK_PREVIEW},
+    "ttb_env/Viaduct-v2": {**_VIADUCT, **_AS_BUILT, **_TRACK_PREVIEW},
+    "ttb_env/TrainTrackBridge-v2": {**_AS_BUILT, **_TRACK_PREVIEW},
 }
 
 #: the id that training, the benchmark and the README use by default

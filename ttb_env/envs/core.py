@@ -27,7 +27,7 @@ from ..solver.cms import CMSSolver
 from ..solver.line import LineSolver
 from . import transition as T
 from .observation import (A_SCALE, INFO_KEYS, LINE_SCALE, PREVIEW_SCALE, RATE_SCALE, SETTING_INFO_KEYS, SPEED_SCALE,
-                          VEL_HP_HZ, VEL_SCALE)
+                          TRACK_SCALE, VEL_HP_HZ, VEL_SCALE)
 from .schema import CFG, ENV_F, ENV_I, ENV_S, OUT, Arena, O
 
 #: the env group's field names (the core owns these; the others are the solver's)
@@ -109,7 +109,9 @@ class EnvCore:
                    bump_n=z(N, np.int64), pv_buf=z((N, self._preview_samples(t.speed_range[0]))),
                    pv_D=t.preview_D if t.preview_k else z(1), pv_x=t.preview_x if t.preview_k else z(1),
                    pv_n=z(N, np.int64), pv_dof=np.array([t.preview_dof], np.int64),
-                   sinfo=z((N, len(SETTING_INFO_KEYS), t.Nv, len(t.ctrl_idx))))
+                   sinfo=z((N, len(SETTING_INFO_KEYS), t.Nv, len(t.ctrl_idx))),
+                   tp_tab=z((N, t.track_grid[2]) if t.track_k else (1, 1)),
+                   tp_d=t.track_d if t.track_k else z(1), tp_x=t.track_x if t.track_k else z(1))
         self._env = env
         vehicle = dict(k0=vm.k0, c0=vm.c0, B=np.ascontiguousarray(vm.B, float), delta_s=vm.delta_s,
                        cout=z((1, N, Na)), xout=z((1, N, 2, Na)), k_cmd=z((N, t.Nv, n_e)), c_cmd=z((N, t.Nv, n_e)),
@@ -149,7 +151,7 @@ class EnvCore:
     @staticmethod
     def bytes_per_env(task) -> float:
         """Estimated memory of one env [bytes]: records, state and histories, vehicle blocks, irregularity
-        table (its visited range at the finest spacing of the spectra, 1 m / 40), observation."""
+        table (its visited range at the finest spacing of the spectra, 1 m / 40), track survey, observation."""
         vm, n_sub = task.vehicle_model, task.n_sub
         n = task.n_state
         n_rec = task.episode_steps(task.speed_range[0]) * n_sub + 1
@@ -157,7 +159,9 @@ class EnvCore:
         n_irr = (hi - lo) * 40.0 + 200
         blocks = task.Nv * (13 * vm.n_i ** 2 + 8 * vm.n_i * vm.n_a + 4 * vm.n_a ** 2)
         n_rows = task.deck_rows()[0].shape[1]
-        return 8.0 * (n_rec * (task.Nv + n_rows) + 12 * n + blocks + 5 * n_irr + task.observation_space.shape[0])
+        n_survey = task.track_grid[2] if task.track_k else 0
+        return 8.0 * (n_rec * (task.Nv + n_rows) + 12 * n + blocks + 5 * n_irr + n_survey
+                      + task.observation_space.shape[0])
 
     # the groups' fields by name (one arena holds them all): core.E.sum_az2, core.P.q, core.F.D
     E = P = F = property(lambda self: self.A, doc="The arena (:class:`~ttb_env.envs.schema.Arena`) of the groups.")
@@ -177,7 +181,8 @@ class EnvCore:
                     disp_row0=self._disp_row0, disp_stride=self._disp_stride, actuator_lag=t.actuator_lag,
                     tau_k=t.hardware.tau_k, tau_c=t.hardware.tau_c, rate_k=t.hardware.rate_k,
                     rate_c=t.hardware.rate_c, bump_stops=t.bump_stops, preview=t.preview_k > 0,
-                    PREVIEW_SCALE=PREVIEW_SCALE)
+                    PREVIEW_SCALE=PREVIEW_SCALE, track_preview=t.track_k > 0, TRACK_SCALE=TRACK_SCALE,
+                    tp_x0=t.track_grid[0], tp_h=t.track_grid[1])
         return np.array([float(vals[name]) for name in CFG])
 
     # ---------------------------------------------------------------- packing (fast physics)
@@ -276,6 +281,7 @@ class EnvCore:
         profiles = self._profiles(draws)
         for i, p in zip(idx, profiles):
             self.episode_profiles[i] = p
+        self._survey(idx, draws, profiles)
         veh = self.solver.vehicle  # (its own base arrays: known as the base at once)
         self.solver.reset(idx, speed=speeds, x0=t.x0, irregularity=profiles, x_range=t.visit_range(speeds.max()),
                           k=veh.k0, c=veh.c0, defer=True)
@@ -317,6 +323,14 @@ class EnvCore:
                                                   min(workers, len(profs)))
         return out
 
+    def _survey(self, idx, draws, profiles):
+        """The episodes' track surveys (:meth:`Task.survey`) into the env group's ``tp_tab`` (track preview only)."""
+        if not self.task.track_k:
+            return
+        tab = self.E.tp_tab
+        for i, (_, _, irr_seed), p in zip(idx, draws, profiles):
+            tab[i] = self.task.survey(p, irr_seed)
+
     def _exact_solver(self, v, profile):
         """The exact solver of an episode at speed ``v`` [m/s] over ``profile`` (None: flat), at its start."""
         t = self.task
@@ -331,6 +345,7 @@ class EnvCore:
         if profile is not None:
             profile.precompute()
         self.episode_profiles[0] = profile
+        self._survey([0], [(v, irr, irr_seed)], [profile])
         self.exact = s = self._exact_solver(v, profile)
         scenario = s.scenario
         P = self.P

@@ -19,6 +19,10 @@ Observation of an env with ``Nv`` cars and ``n_ctrl`` controlled elements per ca
     velocity_estimates=True:           v_z of every car, then L theta' of every car
     line_info=True (a line):           distance from the first axle to the start and to the end of the
                                        span it is on or the next one, on-span flag, that span's length
+    actuator="lag":                    the actual settings as commands, k of every element, then c
+    preview=K:                         the first car's front-bogie acceleration ahead of each other bogie
+    track_preview_points=K:            the surveyed track profile ahead of each car's leading wheelset, K
+                                       points per car (car-major)
     full_state=True:                   q[n_state], q'[n_state] (the solver state, unscaled)
 
 Nothing here imports the environment (so the env modules and the agents can both import it).  The command
@@ -41,6 +45,7 @@ VEL_SCALE = 0.01     #: car-body velocity-estimate scale of the observation [m/s
 VEL_HP_HZ = 0.1      #: cut-off of the leaky integrator that estimates body velocity from acceleration [Hz]
 LINE_SCALE = 100.0   #: distance scale of the line observations [m] (distances clipped to +-10 LINE_SCALE)
 PREVIEW_SCALE = 1.0  #: acceleration scale of the preview observations [m/s²]
+TRACK_SCALE = 1e-3   #: scale of the surveyed track profile in the observation [m] (millimetres)
 
 #: ``info`` keys of every step and of ``reset``, in this order: the step's reward terms [-], the
 #: number of clipped commands so far, time [s], speed [m/s], then the running comfort and safety
@@ -151,6 +156,11 @@ class ObservationLayout:
       vertical acceleration [m/s²] when it was where each other bogie (rows: car-major, front then rear bogie,
       the first car's front bogie excluded) will be ``preview_x`` ahead, (2 Nv - 1, K); 0 before the first car got
       there;
+    * with ``track_preview_points`` (``K`` points per car, the v2 ids): ``obs[track] * track_scale``, the
+      surveyed vertical track profile (longitudinal level, positive downwards: a dip is positive) [m] at
+      ``track_x`` [m] (K,) ahead of each car's leading wheelset, where the train believes that wheelset is (its
+      position error included), (Nv, K); a survey with errors, not the ridden rail, without the decks'
+      deflection (``docs/environments.md``, "Track preview"); empty arrays otherwise;
     * ``obs[state]``: the solver state ``[q, q']`` (modal coordinates in sqrt(kg) m, vehicle DOFs
       in m and rad, and their rates), unscaled, a slice (empty without ``full_state``).
     """
@@ -177,6 +187,9 @@ class ObservationLayout:
     c_act: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
     preview: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
     preview_scale: float = PREVIEW_SCALE
+    track: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), np.int64))
+    track_x: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    track_scale: float = TRACK_SCALE
     a_scale: float = A_SCALE
     rate_scale: float = RATE_SCALE
     speed_scale: float = SPEED_SCALE
@@ -197,14 +210,16 @@ class ObservationLayout:
 
 def observation_layout(Nv: int, n_ctrl: int, velocity_estimates: bool = False, full_state: bool = False,
                        n_state: int = 0, stroke_limit: float | None = None, line_info: bool = False,
-                       settings: bool = False, n_preview: int = 0, preview_k: int = 0) -> ObservationLayout:
+                       settings: bool = False, n_preview: int = 0, preview_k: int = 0,
+                       track_x=None) -> ObservationLayout:
     """The layout of the observation of an env with ``Nv`` cars and ``n_ctrl`` controlled elements per car.
 
     ``velocity_estimates`` and ``full_state`` are the env's configuration keys; ``n_state`` is the
     number of solver coordinates (``q`` has ``n_state`` entries; used with ``full_state`` only);
     ``stroke_limit`` [m], when given, is the stroke scale; ``line_info``: the env runs over a line and shows
     it (:data:`LINE_SCALE`); ``settings``: the actual settings are observed (``actuator="lag"``); ``n_preview``
-    bogies with ``preview_k`` preview samples each (:data:`PREVIEW_SCALE`).  Pure: the same arguments give the same
+    bogies with ``preview_k`` preview samples each (:data:`PREVIEW_SCALE`); ``track_x``: the distances [m] ahead
+    of each car's leading wheelset of its surveyed track points (None: no track preview; :data:`TRACK_SCALE`).  Pure: the same arguments give the same
     layout (the order of :meth:`TrainTrackBridgeEnv._obs` and of the compiled ``_nb_observe``).
     """
     Nv, n_ctrl, n_state = int(Nv), int(n_ctrl), int(n_state)
@@ -234,6 +249,9 @@ def observation_layout(Nv: int, n_ctrl: int, velocity_estimates: bool = False, f
         k_act = c_act = np.zeros((0, 0), np.int64)
     preview = o + np.arange(n_preview * preview_k, dtype=np.int64).reshape(n_preview, preview_k)
     o += preview.size
+    track_x = np.zeros(0) if track_x is None else np.array(track_x, float).reshape(-1)
+    track = o + np.arange(Nv * track_x.size, dtype=np.int64).reshape(Nv, track_x.size)
+    o += track.size
     if full_state:
         state = slice(o, o + 2 * n_state)
         o += 2 * n_state
@@ -244,9 +262,10 @@ def observation_layout(Nv: int, n_ctrl: int, velocity_estimates: bool = False, f
         full_state=bool(full_state), a_z=base, pitch=base + 1, stroke=block, stroke_rate=block + n_ctrl,
         u_k=block + 2 * n_ctrl, u_c=block + 3 * n_ctrl, position=position, speed=speed, v_bounce=v_bounce,
         v_pitch=v_pitch, state=state, n_obs=o, line=line, k_act=k_act, c_act=c_act, preview=preview,
+        track=track if track_x.size else np.zeros((0, 0), np.int64), track_x=track_x,
         stroke_scale=None if stroke_limit is None else float(stroke_limit))
 
 
-__all__ = ["A_SCALE", "RATE_SCALE", "SPEED_SCALE", "VEL_SCALE", "VEL_HP_HZ", "LINE_SCALE", "PREVIEW_SCALE", "INFO_KEYS", "METRIC_KEYS",
+__all__ = ["A_SCALE", "RATE_SCALE", "SPEED_SCALE", "VEL_SCALE", "VEL_HP_HZ", "LINE_SCALE", "PREVIEW_SCALE", "TRACK_SCALE", "INFO_KEYS", "METRIC_KEYS",
            "INFO_FLAG_KEYS", "FINAL_INFO_KEYS", "SETTING_INFO_KEYS", "FINAL_METRIC_KEYS", "ObservationLayout", "observation_layout",
            "command_to_multiple", "multiple_to_command"]

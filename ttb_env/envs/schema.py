@@ -10,7 +10,8 @@ group    what                                                               owne
 ``ENV``  the env's own state: filter, velocity estimates, sums, peaks,      the core
          records, counters, outputs (``out``; the reported settings
          ``sinfo``), configuration, its scratch, the reward's own filter
-         (``Wb``), wheel loads, bump-stop contacts
+         (``Wb``), wheel loads, bump-stop contacts, the episode's track
+         survey (``tp_tab``: the track preview's table)
 ``PHYS`` what the bookkeeping reads from the physics and the actuation      the solver (fast
          writes: state ``q, q', q''``, time, axle state and contact forces, physics) or the
          suspension settings ``k, c``, their targets, the bump-stop forces  core (exact)
@@ -38,7 +39,8 @@ from .observation import INFO_KEYS
 
 ENV_F = ("cfg", "rows_b", "sos", "fz", "v_est", "sum_az2", "sum_aw2", "peak_az", "bridge_acc_peak",
          "bridge_disp_peak", "min_contact", "max_stroke", "effort_sum", "rec_az", "rec_deck", "out", "scratch",
-         "span_x", "sos_r", "fz_r", "q0", "min_q_ratio", "bump_peak", "pv_buf", "pv_D", "pv_x", "sinfo")
+         "span_x", "sos_r", "fz_r", "q0", "min_q_ratio", "bump_peak", "pv_buf", "pv_D", "pv_x", "sinfo",
+         "tp_tab", "tp_d", "tp_x")
 ENV_I = ("ctrl_idx", "iz", "ip", "elapsed", "n_clipped", "rec_i", "n_tot", "bump_on", "bump_n", "pv_n", "pv_dof")
 ENV_S = ("n_sub",)
 PHYS_F = ("q", "qd", "qdd", "speed", "x0", "t_start", "d", "cout", "xout", "k", "c", "k0", "c0", "B", "delta_s",
@@ -56,7 +58,8 @@ FAST_S = ("ramp", "wlo", "whi", "l0", "lb", "hL", "hB", "nL", "nBr", "direct", "
 CFG = ("k_lo", "k_hi", "c_lo", "c_hi", "stroke_limit", "a_ref", "w_pitch", "w_stroke", "w_effort",
        "safety_stroke_factor", "safety_penalty", "weighted", "L_pivot", "x_end_last", "vel_estimates",
        "full_state", "vel_hp_c", "A_SCALE", "RATE_SCALE", "SPEED_SCALE", "VEL_SCALE", "line_info", "LINE_SCALE",
-       "disp_row0", "disp_stride", "actuator_lag", "tau_k", "tau_c", "rate_k", "rate_c", "bump_stops", "preview", "PREVIEW_SCALE")
+       "disp_row0", "disp_stride", "actuator_lag", "tau_k", "tau_c", "rate_k", "rate_c", "bump_stops", "preview", "PREVIEW_SCALE",
+       "track_preview", "TRACK_SCALE", "tp_x0", "tp_h")
 
 #: columns of the env group's ``out`` (N, len(OUT)): the values of the step's ``info`` in the order of
 #: :data:`~ttb_env.envs.observation.INFO_KEYS` (an env's info is ``zip(INFO_KEYS, out[e])``), then the step's

@@ -70,6 +70,12 @@ class Task:
     action_space, observation_space : gymnasium.spaces.Box
     observation_layout : ObservationLayout
         Named indices and scales of the observation (:func:`~ttb_env.envs.observation.observation_layout`).
+    track_k, track_x, track_d : int, ndarray, ndarray
+        Track preview (``track_preview_*`` keys): points per car, their distances ahead of a car's leading
+        wheelset [m] (K,) and each car's leading wheelset's distance behind the first axle [m] (Nv,).
+    track_grid : (float, float, int)
+        The survey's grid ``x_first + i h`` [m], ``i < n``: from behind the train at the start to
+        ``track_preview_distance`` past the first axle's last position at any speed (``(0, 1, 1)`` without).
     """
 
     def __init__(self, **kwargs):
@@ -152,10 +158,11 @@ class Task:
         self.n_state = self.track_model.nB + self.Nv * vm.n_i
         self.line_info = self.line is not None and bool(cfg["line_info"])
         self._preview(cfg, veh, train)
+        self._track_preview(cfg, train)
         self.observation_layout = observation_layout(self.Nv, self.n_ctrl, bool(cfg["velocity_estimates"]),
                                                      bool(cfg["full_state"]), self.n_state, cfg["stroke_limit"],
                                                      self.line_info, self.actuator_lag, self.preview_D.size,
-                                                     self.preview_k)
+                                                     self.preview_k, self.track_x if self.track_k else None)
         self.observation_space = spaces.Box(-np.inf, np.inf, (self.observation_layout.n_obs,), np.float32)
         self.fs = 1.0 / solver.dt
         self._en_sos = None
@@ -164,6 +171,11 @@ class Task:
         self.x0 = self.base_scenario.x0          #: first axle at the start [m]
         self.x_first_last = self.x0 - d_last     #: last axle at the start [m]
         self.distance = self.x_end_last + d_last - self.x0  #: travel of an episode [m]
+        self.track_grid = (0.0, 1.0, 1)
+        if self.track_k:
+            lo, hi = self.visit_range(V_MAX)  # (every speed an episode may take)
+            h = self.track_spacing
+            self.track_grid = (lo, h, int(math.ceil((hi + self.track_x[-1] - lo) / h)) + 2)
 
     def _preview(self, cfg, veh, train):
         """The preview observation: ``preview_k`` samples per bogie of the first car's front-bogie vertical
@@ -189,6 +201,43 @@ class Task:
         self.preview_D = np.array(D[1:], float)
         self.preview_x = np.linspace(0.0, float(H), K) if K > 1 else np.array([float(H)])
         self.preview_dof = self.track_model.nB + 2  # z_f of the first car (full car: body z, pitch, front bogie z)
+
+    def _track_preview(self, cfg, train):
+        """The track preview's keys: ``track_k`` points per car at ``track_x`` [m] ahead of each car's leading
+        wheelset (``track_d`` [m] behind the first axle), the survey's spacing, noise and position error [m]."""
+        K, D = cfg["track_preview_points"], cfg["track_preview_distance"]
+        if isinstance(K, bool) or not isinstance(K, numbers.Integral) or not 0 <= K <= 100:
+            _bad("track_preview_points", K, "an integer in [0, 100] (points per car)")
+        self.track_k = int(K)
+        if not (_real(D) and 0.0 <= D <= 1000.0):
+            _bad("track_preview_distance", D, "[0, 1000] [m]")
+        h = cfg["track_preview_spacing"]
+        if not (_real(h) and 0.01 <= h <= 10.0):
+            _bad("track_preview_spacing", h, "[0.01, 10] [m]")
+        noise, pos = cfg["track_preview_noise"], cfg["track_preview_position_error"]
+        if not (_real(noise) and 0.0 <= noise <= 0.1):
+            _bad("track_preview_noise", noise, "[0, 0.1] [m] (r.m.s.)")
+        if not (_real(pos) and 0.0 <= pos <= 100.0):
+            _bad("track_preview_position_error", pos, "[0, 100] [m] (r.m.s.)")
+        self.track_spacing, self.track_noise, self.track_position_error = float(h), float(noise), float(pos)
+        self.track_x = np.linspace(0.0, float(D), K) if K > 1 else np.full(K, float(D))
+        lead = min(train.vehicle.axle_offsets)
+        self.track_d = np.array([j * train.spacing + lead for j in range(train.n_vehicles)], float)
+
+    def survey(self, profile, irr_seed):
+        """The episode's survey of the track on :attr:`track_grid` (n,) [m]: ``profile`` (None: flat) where the
+        train believes each grid point is, ``r(x_i + delta)``, plus independent errors of r.m.s.
+        ``track_preview_noise`` at every point; ``delta`` [m], the train's position error, one normal draw of
+        r.m.s. ``track_preview_position_error``.  Both are drawn from ``irr_seed``'s own stream
+        (:data:`SURVEY_STREAM`): the episode's draws from the env's generator are those of the v1 ids, and a track
+        (a seed) has one survey.  The irregularity's fade-in (``irregularity_ramp``) is not in it."""
+        x_first, h, n = self.track_grid
+        rng = np.random.default_rng([int(irr_seed), SURVEY_STREAM])
+        delta = rng.normal(0.0, self.track_position_error)
+        table = rng.normal(0.0, self.track_noise, n)
+        if profile is not None:
+            table += profile(x_first + h * np.arange(n) + delta)
+        return table
 
     def _hardware(self, cfg, vm):
         """The suspension as built: actuator lags, bump stops (per element, ``inf`` free stroke: none) and the
@@ -443,6 +492,9 @@ def linspace_part_range(start, stop, num, lo, hi, pad=0):
     j0, j1 = max(0, first_at_least(lo) - pad), min(num - 1, first_at_least(hi) + pad)
     return j0, j1, point(j0), point(j1)
 
+
+#: the survey's stream of an episode's irregularity seed (``np.random.default_rng([irr_seed, SURVEY_STREAM])``)
+SURVEY_STREAM = 13848
 
 #: slowest train speed of an episode [m/s] (an episode at v lasts ~ distance / v: 1 m/s is ~100 s of train travel)
 V_MIN = 1.0

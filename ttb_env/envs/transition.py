@@ -14,7 +14,8 @@ Every stage is a function of env ``e`` over the named groups of :mod:`ttb_env.en
   contact force;
 * :func:`_bump`: after each solver step, the bump-stop forces of the next one, contacts and impacts;
 * :func:`_finish`: the reward terms, safety flags, episode end, the running metrics (``out``) and
-  the observation (:func:`_observe`).
+  the observation (:func:`_observe`; the preview :func:`_observe_preview`, the surveyed track ahead
+  :func:`_observe_track`).
 
 Two physics feed this one bookkeeping: the tabulated fast step (:func:`interval`: every stage and the
 solver steps in one compiled call, a loop over the envs, serial or on numba's threads), and the exact
@@ -408,6 +409,22 @@ def _observe_preview(e, A, ob, o, v, dt):
 
 
 @_jit()
+def _observe_track(e, A, ob, o, x):
+    """``ob[o:]``: for every car ``j`` (leading wheelset ``tp_d[j]`` [m] behind the first axle at ``x`` [m]) and
+    every distance ``tp_x[k]`` [m] ahead of it, the episode's track survey ``tp_tab[e]`` (grid ``tp_x0 + i tp_h``
+    [m]; linear between its points, its end values beyond them) there, over ``TRACK_SCALE``."""
+    cfg, tab, tp_d, tp_x = _v1(A, EF.cfg), _v2(A, EF.tp_tab), _v1(A, EF.tp_d), _v1(A, EF.tp_x)
+    x0, h, scale = cfg[C.tp_x0], cfg[C.tp_h], cfg[C.TRACK_SCALE]
+    n, K = tab.shape[1], tp_x.shape[0]
+    for j in range(tp_d.shape[0]):
+        for k in range(K):
+            s = min(max((x - tp_d[j] + tp_x[k] - x0) / h, 0.0), n - 1.0)  # grid index (fractional)
+            i0 = min(int(s), n - 2)
+            f = s - i0
+            ob[o + j * K + k] = (tab[e, i0] + f * (tab[e, i0 + 1] - tab[e, i0])) / scale
+
+
+@_jit()
 def _observe(e, u_now, obs, A, stroke, rate):
     """The observation of env ``e`` into ``obs[e]`` (float32; layout in ``TrainTrackBridgeEnv``'s docstring),
     from its state, the strokes and rates of :func:`_strokes` and its last commands ``u_now[e]``."""
@@ -456,6 +473,9 @@ def _observe(e, u_now, obs, A, stroke, rate):
     if cfg[C.preview] > 0.5:
         _observe_preview(e, A, obs[e], o, speed[e], dt)
         o += _v1(A, EF.pv_D).shape[0] * _v1(A, EF.pv_x).shape[0]
+    if cfg[C.track_preview] > 0.5:  # the surveyed track ahead of every car's leading wheelset
+        _observe_track(e, A, obs[e], o, x_last + d[d.shape[0] - 1])
+        o += Nv * _v1(A, EF.tp_x).shape[0]
     if cfg[C.full_state] > 0.5:
         for j in range(n):
             obs[e, o + j] = q[e, j]

@@ -19,15 +19,16 @@ N_VEC = 16           #: sub-envs of the vector rollouts
 VEC_STEPS = 300      #: vector steps (several autoresets on every id)
 SINGLE_EXTRA = 40    #: steps of the second episode of the single rollouts
 EXACT_STEPS = 40     #: steps of the exact-backend rollout
-EXACT_IDS = ("ttb_env/TrainTrackBridge-v0", "ttb_env/TrainTrackBridge-v1")  #: ids with an exact-backend rollout
+EXACT_IDS = ("ttb_env/TrainTrackBridge-v0", "ttb_env/TrainTrackBridge-v1", "ttb_env/TrainTrackBridge-v2")  #: ids with an exact-backend rollout
 #: the stored trajectories (file in tests/data) and the ids each holds
 RELEASES = {"trajectories_29eb3cb.npz": ("ttb_env/TrainTrackBridge-v0", "ttb_env/PaperCar-v0",
                                          "ttb_env/FullCarComfort-v0"),
             "trajectories_line_v0.npz": ("ttb_env/Line-v0", "ttb_env/Viaduct-v0"),
             "trajectories_v1.npz": ("ttb_env/Line-v1", "ttb_env/Viaduct-v1", "ttb_env/TrainTrackBridge-v1",
-                                    "ttb_env/FullCarComfort-v1")}
+                                    "ttb_env/FullCarComfort-v1"),
+            "trajectories_v2.npz": ("ttb_env/Line-v2", "ttb_env/Viaduct-v2", "ttb_env/TrainTrackBridge-v2")}
 #: ids whose single rollout stops after this many steps (their episodes are thousands of steps long)
-SINGLE_MAX = {"ttb_env/Line-v0": 1500, "ttb_env/Line-v1": 1500}
+SINGLE_MAX = {"ttb_env/Line-v0": 1500, "ttb_env/Line-v1": 1500, "ttb_env/Line-v2": 1500}
 
 
 def _actions(rng, shape):

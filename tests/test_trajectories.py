@@ -74,3 +74,8 @@ def test_exact_backend_reproduces_recorded_trajectory(refs):
 def test_exact_backend_reproduces_recorded_trajectory_with_suspensions_as_built(refs):
     _compare(T.rollout_single("ttb_env/TrainTrackBridge-v1", backend="exact", max_steps=T.EXACT_STEPS),
              refs["trajectories_v1.npz"], 1e-6)
+
+
+def test_exact_backend_reproduces_recorded_trajectory_with_the_track_ahead(refs):
+    _compare(T.rollout_single("ttb_env/TrainTrackBridge-v2", backend="exact", max_steps=T.EXACT_STEPS),
+             refs["trajectories_v2.npz"], 1e-6)

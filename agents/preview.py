@@ -43,6 +43,7 @@ class PreviewSkyhook(Skyhook):
     ----------
     g_ff : float
         Feed-forward gain [-] on ``k0 w_hp`` (``k0``: the element's passive stiffness [N/m]); 0 is skyhook.
+        Tuned defaults (Line-v2, training seeds): ``g_ff = 0.25``, ``f_hp = 1`` Hz, ``t_lead = 0.02`` s.
     f_hp : float
         Cut-off [Hz] of the first-order high-pass of the track input.
     t_lead : float
@@ -55,7 +56,7 @@ class PreviewSkyhook(Skyhook):
     #: wheelset, 0.05 m a step)
     HISTORY = 400
 
-    def __init__(self, observation_space, action_space, layout, *, bogie_offsets, k0, g_ff=0.5, f_hp=0.3,
+    def __init__(self, observation_space, action_space, layout, *, bogie_offsets, k0, g_ff=0.25, f_hp=1.0,
                  t_lead=0.02, c_sky=7.0e4, f_c=0.05, u_k=-1.0, auto_reset=True):
         super().__init__(observation_space, action_space, layout, variant="continuous", c_sky=c_sky, f_c=f_c,
                          u_k=u_k, auto_reset=auto_reset)
@@ -138,8 +139,10 @@ class PreviewSkyhook(Skyhook):
         return np.clip(np.where(on, ratio / self.layout.c0, lo), lo, hi)
 
 
-#: the tuning grid (``python -m agents.preview``): the feed-forward's gain and cut-off, skyhook's gains fixed
-GRID = {"g_ff": [0.0, 0.5, 1.0], "f_hp": [0.3, 1.0]}
+#: the points searched (``python -m agents.preview``; Line-v2, training seeds 0-9, skyhook's gains fixed): ``g_ff``
+#: -0.5, 0, 0.5, 1, 2 at ``f_hp`` = 0.3 Hz, 0.25 and 1 at 1 Hz; best by return (as :func:`agents.baselines.tune`):
+#: the defaults, ``g_ff = 0.25``, ``f_hp = 1`` (docs/baselines.md)
+GRID = [{"g_ff": g, "f_hp": 0.3} for g in (-0.5, 0.0, 0.5, 1.0, 2.0)] + [{"g_ff": g, "f_hp": 1.0} for g in (0.25, 1.0)]
 
 
 def _main(argv=None):
@@ -150,8 +153,9 @@ def _main(argv=None):
     p = argparse.ArgumentParser(prog="python -m agents.preview", description=__doc__.splitlines()[0])
     p.add_argument("--env", default="ttb_env/Line-v2")
     a = p.parse_args(argv)
-    for g, r in tune(PreviewSkyhook, a.env, grid=GRID, verbose=True):
-        print(f"{g}: return {r.mean_return:.3f} a_w {r.mean_a_w:.5f}")
+    for point in GRID:
+        for g, r in tune(PreviewSkyhook, a.env, grid={k: [v] for k, v in point.items()}, verbose=True):
+            print(f"{g}: return {r.mean_return:.3f} a_w {r.mean_a_w:.5f}")
 
 
 if __name__ == "__main__":

@@ -99,6 +99,8 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
 
     With ``actuator="lag"`` the elements' actual stiffness and damping follow, as commands in
     [-1, 1] (the command map's inverse; all cars' ``k`` then all cars' ``c``).  With
+    ``track_preview_points=K`` (the v2 ids) the surveyed vertical track profile follows, K points per car
+    ahead of its leading wheelset, / 1 mm (layout ``track``).  With
     ``full_state=True`` the solver state ``[q, q']`` (modal coordinates in
     sqrt(kg) m and vehicle DOFs in m, rad; and their rates) is appended unscaled.
 
@@ -179,6 +181,9 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
       (``suspension_k/c``, ``wheel_unloading``, bump-stop counts, ``nmv_z``, ``cc_z_max``) with the same dynamics.
     * v1: suspensions as built: ``actuator="lag"`` (the actual settings observed) and ``bump_stops=True``;
       ``ttb_env/Line-v1`` is the default id for training and benchmarks.
+    * v2 (``Line-v2``, ``Viaduct-v2``, ``TrainTrackBridge-v2``): v1 plus the surveyed track ahead of every car
+      in the observation (``track_preview_points=10`` over ``track_preview_distance``; a survey with errors:
+      ``docs/environments.md``, "Track preview").
     """
 
     #: (``gymnasium.make(..., render_mode="human")`` shows the rgb_array frames in gymnasium's pygame viewer)

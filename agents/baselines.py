@@ -521,9 +521,8 @@ def run_episode(env, policy, seed, speed=None):
 
 
 #: the baselines by name (``evaluate.py``, ``ttb bench``, ``train.py --residual``): ``softest`` holds every
-#: controlled element that carries the body at its softest bound (u_k = u_c = -1); ``preview-sh`` is
-#: :class:`agents.preview.PreviewSkyhook` (the v2 ids only: it reads the surveyed track ahead)
-NAMES = ("passive", "softest", "skyhook", "skyhook-onoff", "groundhook", "hybrid", "preview-sh")
+#: controlled element that carries the body at its softest bound (u_k = u_c = -1)
+NAMES = ("passive", "softest", "skyhook", "skyhook-onoff", "groundhook", "hybrid")
 
 
 def from_name(name: str, env):
@@ -534,10 +533,6 @@ def from_name(name: str, env):
         return ConstantDamping.from_env(env, u_c=-1.0, u_k=-1.0)
     if low == "skyhook-onoff":
         return Skyhook.from_env(env, variant="onoff")
-    if low == "preview-sh":
-        from agents.preview import PreviewSkyhook  # (it builds on this module)
-
-        return PreviewSkyhook.from_env(env)
     cls = {"passive": Passive, "skyhook": Skyhook, "groundhook": Groundhook, "hybrid": Hybrid}[low]
     return cls.from_env(env)
 

@@ -45,6 +45,10 @@ class NormalizedPolicy:
         return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
 
 
+#: the laws over the surveyed track by name (the v2 ids; :mod:`agents.preview`)
+PREVIEW_NAMES = ("preview-sh",)
+
+
 def load_policy(spec: str, env, device: str = "auto", allow_pickle: bool = False, any_id: bool = False):
     """A baseline by name (``passive``, ``softest``, ``skyhook``, ``skyhook-onoff``, ``groundhook``, ``hybrid``)
     or an SB3 ``.zip``.  ``softest`` holds every controlled element at its softest bound (u_k = u_c = -1),
@@ -65,9 +69,13 @@ def load_policy(spec: str, env, device: str = "auto", allow_pickle: bool = False
 
     if spec.lower() in baselines.NAMES:
         return baselines.from_name(spec, env)
+    if spec.lower() in PREVIEW_NAMES:  # (agents.preview builds on agents.baselines: named here, not there)
+        from agents.preview import PreviewSkyhook
+
+        return PreviewSkyhook.from_env(env)
     path = Path(spec)
     if not path.is_file():
-        raise InputError(f"policy = {spec!r} is invalid: a baseline name {list(baselines.NAMES)} "
+        raise InputError(f"policy = {spec!r} is invalid: a baseline name {list(baselines.NAMES + PREVIEW_NAMES)} "
                          f"or an existing SB3 model .zip")
     from .sb3 import ALGOS, algo_class
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import ttb_env  # noqa: F401
-from agents.baselines import Skyhook, from_name
+from agents.baselines import Skyhook
 from agents.evaluation import load_policy
 from agents.preview import PreviewSkyhook
 from ttb_env.io import InputError
@@ -54,9 +54,8 @@ def test_without_feed_forward_it_is_skyhook_and_with_it_it_is_not():
 
 def test_it_loads_by_name_on_v2_and_is_refused_without_the_track_preview():
     env = gym.make("ttb_env/TrainTrackBridge-v2")
-    assert isinstance(from_name("preview-sh", env), PreviewSkyhook)
     assert isinstance(load_policy("preview-sh", env), PreviewSkyhook)
     with pytest.raises(InputError, match="preview-sh needs the surveyed track in the observation"):
-        from_name("preview-sh", gym.make("ttb_env/TrainTrackBridge-v1"))
+        load_policy("preview-sh", gym.make("ttb_env/TrainTrackBridge-v1"))
     with pytest.raises(ValueError, match="f_hp = -1.0 is invalid"):
         PreviewSkyhook.from_env(env, f_hp=-1.0)

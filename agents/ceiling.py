@@ -222,3 +222,74 @@ def _steps(seconds, dt, name):
         raise ValueError(f"{name} = {seconds!r} is invalid: valid values are positive multiples of the control "
                          f"interval {dt!r} s")
     return n
+
+
+# --------------------------------------------------------------------------- the study
+
+#: the headroom study's variants: name -> (planner settings, env overrides); "base" is the reference planner
+VARIANTS = {
+    "base": ({}, {}),
+    "samples-x2": ({"n_samples": 32}, {}),
+    "horizon-x2": ({"horizon": 2.0}, {}),
+    "all-dampers": ({}, {"controlled": "all"}),
+    **{f"preview-{d:g}m": ({"preview": float(d)}, {}) for d in (0, 25, 50, 100, 200)},
+}
+#: the scenarios of ``standard-v1`` the study rides (the shorter ones: the planner costs ~10^2 env steps a step)
+STUDY_SCENARIOS = ("viaduct-v88-german-low", "viaduct-v72.9-german-high", "viaduct-v48.6-german-high",
+                   "mixed-v88-german-low")
+
+
+def skyhook_episode(env, seed, options) -> dict:
+    """Skyhook's episode on ``env`` (the reference of every ceiling figure)."""
+    from ttb_env.rollout import rollout
+
+    res = rollout(env, Skyhook.from_env(env), seed=seed, options=options)
+    return {"a_w": float(res.info["a_w"]), "ret": float(res.ret)}
+
+
+def study_one(variant: str, scenario: str, suite: str = "standard-v1", seed: int = 0) -> dict:
+    """One (variant, scenario) of the headroom study: the planner's and skyhook's episode."""
+    from ttb_env.benchmark.suites import get_suite
+
+    sc = {s.name: s for s in get_suite(suite).scenarios}[scenario]
+    settings, env_over = VARIANTS[variant]
+    kw = {**sc.make_kwargs(), **env_over}
+    planner = CeilingPlanner(sc.env_id, kw, CeilingConfig(**settings, seed=seed))
+    ref = skyhook_episode(planner.env, sc.seed, sc.options)
+    out = planner.episode(sc.seed, sc.options)
+    return {"variant": variant, "scenario": scenario, "suite": suite, "env_id": sc.env_id, "env_overrides": env_over,
+            "skyhook_a_w": ref["a_w"], "skyhook_ret": ref["ret"], **out,
+            "gain_pct": 100.0 * (1.0 - out["a_w"] / ref["a_w"])}
+
+
+def _main(argv=None):
+    import argparse
+    import json
+
+    from ttb_env.io import atomic_write_text
+
+    ap = argparse.ArgumentParser(prog="python -m agents.ceiling", description="The clairvoyant ceiling's headroom "
+                                 "study: each variant on each scenario, one JSON line each (appended; done pairs "
+                                 "are skipped, so a killed study resumes)")
+    ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
+    ap.add_argument("--scenarios", nargs="+", default=list(STUDY_SCENARIOS))
+    ap.add_argument("--out", default="results/ceiling_study.jsonl")
+    ap.add_argument("--n-jobs", type=int, default=1)
+    args = ap.parse_args(argv)
+    from pathlib import Path
+
+    from joblib import Parallel, delayed
+
+    path = Path(args.out)
+    rows = [json.loads(s) for s in path.read_text().splitlines() if s.strip()] if path.exists() else []
+    done = {(r["variant"], r["scenario"]) for r in rows}
+    todo = [(v, s) for v in args.variants for s in args.scenarios if (v, s) not in done]
+    for res in Parallel(n_jobs=args.n_jobs, return_as="generator_unordered")(delayed(study_one)(v, s) for v, s in todo):
+        rows.append(res)
+        atomic_write_text(path, "".join(json.dumps(r) + "\n" for r in rows))
+        print(f"{res['variant']:>14} {res['scenario']:>28}: a_w {res['a_w']:.5f} vs skyhook {res['skyhook_a_w']:.5f} "
+              f"({res['gain_pct']:+.2f} %), {res['wall_s']:.0f} s", flush=True)
+
+
+if __name__ == "__main__":
+    _main()

@@ -129,3 +129,50 @@ def test_ended_state_autoresets_in_the_vector_env():
     obs, rew, term, _, info = vec.step(np.zeros((2,) + a.shape, np.float32))
     assert not term.any() and np.all(rew == 0.0)  # NEXT_STEP: both reset instead of stepping
     assert np.all(obs[:, env.observation_layout.position] == 0.0)  # (a new episode's first observation)
+
+
+def test_track_preview_state_into_vector_subenvs():
+    """The v2 ids' survey table travels with the state (an episode table)."""
+    env = gym.make("ttb_env/Line-v2", **KW).unwrapped
+    env.reset(seed=8)
+    acts = _actions(env, 40, 4)
+    for a in acts[:20]:
+        env.step(a)
+    state = env.get_state(records=False)
+    ref = _run(env, acts[20:])
+    vec = gym.make_vec("ttb_env/Line-v2", num_envs=2, vectorization_mode="vector_entry_point", **KW).unwrapped
+    vec.reset(seed=9)
+    vec.set_state(state, 1)
+    for k, (o, r, _, _) in enumerate(ref):
+        obs, rew, _, _, _ = vec.step(np.stack([acts[20 + k]] * 2))
+        assert np.array_equal(obs[1], o) and rew[1] == r
+
+
+def test_override_track_changes_only_the_future_and_is_undone():
+    """A planner's unknown future: another draw of the track beyond x; the envs ride their own track before it,
+    and restoring gives the episode's tables back exactly."""
+    env = _env()
+    opts = dict(speed=85.0, irregularity="german-low")
+    env.reset(seed=0, options={**opts, "irregularity_seed": 1})
+    acts = _actions(env, 60, 5)
+    state = env.get_state(records=False)
+    alt = _env()
+    alt.reset(seed=0, options={**opts, "irregularity_seed": 2})
+    other = alt.get_state(records=False).tables
+    vec = gym.make_vec(ID, num_envs=2, vectorization_mode="vector_entry_point", **KW).unwrapped
+    vec.set_state(state, [0, 1])
+    before = vec.core.E.irrC.copy()
+    x = float(vec.solver.axle_positions()[0].max())  # the front axle
+    far = vec.core.override_track([1], x + 1e3, x + 1.2e3, other, 5.0)  # beyond the 60 steps' reach (~51 m)
+    near = vec.core.override_track([0], x + 10.0, x + 200.0, other, 5.0)
+    ref = _run(env, acts)
+    o_near, o_far = [], []
+    for a in acts:
+        obs, *_ = vec.step(np.stack([a, a]))
+        o_near.append(obs[0])
+        o_far.append(obs[1])
+    assert all(np.array_equal(o, r[0]) for o, r in zip(o_far, ref))
+    assert not all(np.array_equal(o, r[0]) for o, r in zip(o_near, ref))
+    vec.core.restore_track(near)
+    vec.core.restore_track(far)
+    assert np.array_equal(vec.core.E.irrC, before)

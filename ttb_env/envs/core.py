@@ -115,7 +115,7 @@ class EnvCore:
                    pv_D=t.preview_D if t.preview_k else z(1), pv_x=t.preview_x if t.preview_k else z(1),
                    pv_n=z(N, np.int64), pv_dof=np.array([t.preview_dof], np.int64),
                    sinfo=z((N, len(SETTING_INFO_KEYS), t.Nv, len(t.ctrl_idx))),
-                   tp_tab=z((N, t.track_grid[2]) if t.track_k else (1, 1)),
+                   tp_tab=z((N, t.track_grid[2] if t.track_k else 1)),
                    tp_d=t.track_d if t.track_k else z(1), tp_x=t.track_x if t.track_k else z(1))
         self._env = env
         vehicle = dict(k0=vm.k0, c0=vm.c0, B=np.ascontiguousarray(vm.B, float), delta_s=vm.delta_s,

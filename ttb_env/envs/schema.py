@@ -83,8 +83,9 @@ STATE_AXES = {
     **dict.fromkeys(("Kii", "Kia", "Kaa", "Cii", "Cia", "Caa", "fi0", "fa0", "Aii_inv", "R", "RAi", "Wg", "Wgd",
                      "pending"), 0),
 }
-#: an episode's tables, set at its reset and read only until the next (the irregularity splines; env axis 0)
-EPISODE_FIELDS = ("irrC", "irrxb", "irrx0", "irrh", "irrn")
+#: an episode's tables, set at its reset and read only until the next (the irregularity splines, the track
+#: survey of the track preview; env axis 0)
+EPISODE_FIELDS = ("irrC", "irrxb", "irrx0", "irrh", "irrn", "tp_tab")
 #: the episode's records (env axis 0, time axis 1; filled up to ``rec_i``): what the end-of-episode metrics read
 RECORD_FIELDS = ("rec_az", "rec_deck")
 

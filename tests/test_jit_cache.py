@@ -235,3 +235,50 @@ def test_cache_locations(tmp_path, monkeypatch):
     mod = _import_package(tmp_path, monkeypatch, "lpkg.k")
     assert Path(mod.f._cache.cache_path).is_relative_to(tmp_path / "xdg" / "numba")
     assert isinstance(mod.f._cache, J._PackageFunctionCache)
+
+
+# --------------------------------------------------------------------------- a corrupt cache (issue 34, point 7)
+
+CORRUPT_PROBE = """\
+import json, sys, types, warnings
+sys.modules["ttb_env"] = types.ModuleType("ttb_env")
+sys.modules["ttb_env"].__path__ = [%r]
+from tpkg import callee
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    r = callee.value(1.0)
+print(json.dumps(dict(result=r, hits=sum(callee.value.stats.cache_hits.values()),
+                      misses=sum(callee.value.stats.cache_misses.values()),
+                      warnings=[str(w.message) for w in caught])))
+""" % str(REPO / "ttb_env")
+
+
+def _corrupt_probe(base: Path) -> dict:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env.update(PYTHONPATH=os.pathsep.join([str(base), str(REPO)]), PYTHONDONTWRITEBYTECODE="1",
+               OPENBLAS_NUM_THREADS="1", NUMBA_CACHE_DIR=str(base / "cache"))
+    res = subprocess.run([sys.executable, "-c", CORRUPT_PROBE], cwd=base, env=env, capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode == 0, res.stderr
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("suffix", [".nbc", ".nbi"])
+def test_truncated_cache_file_is_dropped_and_compiled_again(tmp_path, suffix):
+    """A cache file cut short (a kill while numba wrote it, a full disk) gives no UnpicklingError: the
+    kernel is compiled again, with a warning naming it, and the next process loads the new entry."""
+    pkg = tmp_path / "tpkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "callee.py").write_text(CALLEE.format(c=1.0))
+    cold = _corrupt_probe(tmp_path)
+    assert (cold["result"], cold["hits"], cold["misses"], cold["warnings"]) == (2.0, 0, 1, [])
+    files = list((tmp_path / "cache").rglob(f"callee.value-*{suffix}"))
+    assert len(files) == 1
+    files[0].write_bytes(files[0].read_bytes()[: files[0].stat().st_size // 2])
+    again = _corrupt_probe(tmp_path)
+    assert again["result"] == 2.0 and again["misses"] == 1 and again["hits"] == 0
+    assert len(again["warnings"]) == 1 and "cache of 'value'" in again["warnings"][0]
+    assert "is corrupt" in again["warnings"][0] and "compiling again" in again["warnings"][0]
+    warm = _corrupt_probe(tmp_path)
+    assert (warm["result"], warm["hits"], warm["misses"], warm["warnings"]) == (2.0, 1, 0, [])

@@ -53,6 +53,12 @@ Caveats
 * A file edited *while* a process runs, after the digest was taken, is compiled from its new
   text but saved under the old digest; the next process (new digest) simply recompiles.
 * Functions without a source file (``exec``, notebooks) get numba's own cache unchanged.
+
+A corrupt cache
+---------------
+A cache file that cannot be read back (an ``.nbi`` / ``.nbc`` truncated by a kill or a full disk,
+or garbled) is dropped: the kernel's index is emptied, the kernel compiled again and saved afresh,
+with a ``NumbaWarning`` naming the file's kernel and the error (``tests/test_jit_cache.py``).
 """
 
 from __future__ import annotations
@@ -256,6 +262,20 @@ class _PackageFunctionCache(_FunctionCache):
     def __init__(self, py_func, root=None):
         self._impl_class = functools.partial(_PackageCacheImpl, root=root)
         super().__init__(py_func)
+
+    def load_overload(self, sig, target_context):
+        """numba's load; a cache entry that cannot be read back is dropped (None: compiled again)."""
+        try:
+            return super().load_overload(sig, target_context)
+        except Exception as e:  # noqa: BLE001 - any unreadable entry (UnpicklingError, EOFError, ...) is dropped
+            try:
+                self._cache_file.flush()  # an empty index: the next save writes the entry afresh
+            except OSError:
+                pass
+            reason = " ".join(f"{type(e).__name__}: {e}".split())[:200]
+            warnings.warn(f"the numba cache of {self._py_func.__qualname__!r} in {self._cache_path!r} is corrupt ({reason}): "
+                          f"dropped, compiling again", numba.core.errors.NumbaWarning, stacklevel=2)
+            return None
 
 
 def _make_cache(py_func, root):

@@ -73,7 +73,7 @@ def prepare(a):
 
     from agents.evaluation import load_policy
     from agents.options import at_least, check_env_id, make_checked_env, parse_env_kwargs
-    from ttb_env.io import InputError, check_output_file
+    from ttb_env.io import InputError, check_output_file, check_output_folder
     from ttb_env.seeds import TEST_EPISODES, TEST_START
 
     at_least(a.episodes, "--episodes", 1)
@@ -81,10 +81,13 @@ def prepare(a):
     if a.speed is not None and not (math.isfinite(a.speed) and a.speed > 0):
         raise InputError(f"--speed = {a.speed:g} is invalid: valid range is (0, inf) [m/s]")
     for opt, folder in (("--out", a.out), ("--frames", a.frames)):
-        if folder is not None and Path(folder).exists() and not Path(folder).is_dir():
-            raise InputError(f"{opt} = {folder!r} is invalid: it is a file, give a folder")
+        if folder is not None:
+            check_output_folder(folder, opt)
     if a.video is not None:
         check_output_file(a.video, "--video")
+        if Path(a.video).suffix.lower() != ".gif":
+            raise InputError(f"--video = {a.video!r} is invalid: valid is a file name ending in .gif (an animated "
+                             f"GIF; other formats: --frames DIR)")
     env_kwargs = parse_env_kwargs(a.env_kwargs)
     check_env_id(a.env)
     render = bool(a.frames or a.video)

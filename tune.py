@@ -39,7 +39,7 @@ from pathlib import Path
 from agents.options import at_least
 from agents.sb3 import ALGOS
 from ttb_env.envs.config import DEFAULT_ENV_ID
-from ttb_env.io import InputError
+from ttb_env.io import InputError, check_output_file, check_output_folder
 
 PROG = "tune.py"
 #: train.py's file of the baselines on the validation seeds (computed by the first trial, copied to the others)
@@ -140,9 +140,9 @@ def prepare(a) -> dict:
     check_env_id(a.env)
     residual = None if a.residual is None else check_base(a.residual, "--residual")
     env = a.env.split("/")[-1]
-    out = Path(a.out or f"runs/tune-{a.algo}-{env}")
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out = {str(out)!r} is invalid: it is a file, give a folder")
+    out = check_output_folder(a.out or f"runs/tune-{a.algo}-{env}", "--out")
+    if a.storage is not None:  # (the default, OUT/study.journal, is in the folder just checked)
+        check_output_file(a.storage, "--storage")
     name = a.study_name or f"{a.algo}-{env}" + (f"-residual-{residual}" if residual else "")
     return {"algo": a.algo, "env": a.env, "residual": residual, "trials": a.trials, "timesteps": a.timesteps,
             "eval_freq": eval_freq, "n_envs": a.n_envs, "seed": a.seed, "sampler_seed": a.sampler_seed,

@@ -80,18 +80,28 @@ def _ttb(*argv):
 
 def test_user_errors_are_one_line_with_status_2(tmp_path):
     """A speed beyond the physical bound (ttb_env.params), a --json file in a missing folder (named, not
-    the temporary file), a bad policy for ttb bench: one line on stderr, exit status 2, before any work."""
+    the temporary file), a bad policy for ttb bench, output folders that are files: one line on stderr,
+    exit status 2, before any work."""
+    (tmp_path / "f").write_text("a file")
     for argv, names in ((["simulate", "--speed", "1e7"], ["speed", "300"]),
                         (["simulate", "--speed", "30", "--json", tmp_path / "no" / "out.json"],
                          ["--json", str(tmp_path / "no" / "out.json")]),
                         (["bench", "--suite", "smoke", "--policy", "passive", "--policy", tmp_path / "x.zip",
                           "--out", tmp_path / "b", "--n-jobs", "1"], ["policy", "x.zip"]),
-                        (["bench", "--suite", "smoke", "--policy", "passive", "--n-jobs", "0"], ["--n-jobs"])):
+                        (["bench", "--suite", "smoke", "--policy", "passive", "--n-jobs", "0"], ["--n-jobs"]),
+                        # an --out that is a file: refused before the policies are loaded (the bad one not named)
+                        (["bench", "--suite", "smoke", "--policy", tmp_path / "x.zip", "--out", tmp_path / "f"],
+                         ["--out", "is a file"]),
+                        (["converge", "--quick", "--out", tmp_path / "f"], ["--out", "is a file"]),
+                        (["converge", "--quick", "--out", tmp_path / "f" / "sub"], ["--out", "is a file, not a folder"]),
+                        (["converge", "--quick", "--out", tmp_path / "c", "--cache", tmp_path], ["--cache", "folder"]),
+                        (["reproduce", "--figure", "4", "--quick", "--out", tmp_path / "f"], ["--out", "is a file"])):
         r = _ttb(*argv)
         lines = r.stderr.strip().splitlines()
         assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("ttb: error: "), r.stderr
         assert all(n in lines[0] for n in names) and ".tmp" not in lines[0], lines[0]
-    assert not (tmp_path / "b").exists()
+    assert not (tmp_path / "b").exists() and not (tmp_path / "c").exists()
+    assert (tmp_path / "f").read_text() == "a file"
 
 
 def test_atomic_writer_names_the_target_not_the_temporary(tmp_path):

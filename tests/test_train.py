@@ -178,6 +178,8 @@ def _one_line_error(r, prog, *names):
     (["--hyperparams", "n_epochs:-1"], ["n_epochs"]),
     (["--hyperparams", "policy_kwargs:dict(a=__import__('os').system('touch PWNED'))"], ["policy_kwargs", "__import__"]),
     (["--env-kwargs", "speed_range"], ["--env-kwargs", "speed_range"]),
+    (["--env-kwargs", "render_mode=human"], ["--env-kwargs", "render_mode", "'human'"]),
+    (["--out", str(ROOT / "train.py")], ["--out", "is a file"]),
 ])
 def test_train_option_errors_are_one_line_before_any_work(tmp_path, argv, names):
     out = tmp_path / "run"
@@ -205,6 +207,7 @@ def test_train_env_config_errors_name_the_option(tmp_path):
     (["passive", "--speed", "1e7", "--env-kwargs", "mr=8", "irregularity_components=200"], ["speed"]),
     (["no/such/model.zip"], ["policy", "no/such/model.zip"]),
     (["passive", "--video", "no/such/dir/x.gif"], ["--video", "no/such/dir"]),
+    (["passive", "--video", "x.mp4"], ["--video", "'x.mp4'", ".gif"]),     # before the episode is rendered
 ])
 def test_evaluate_option_errors_are_one_line(argv, names):
     _one_line_error(_script(ROOT / "evaluate.py", *argv), "evaluate.py", *names)

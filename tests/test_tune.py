@@ -58,6 +58,7 @@ def test_two_processes_share_one_study_and_never_see_test_seeds(tmp_path):
     (["--timesteps", "100", "--eval-freq", "200"], ["--eval-freq", "200"]),
     (["--seed", "950"], ["--seed", "950"]),
     (["--residual", "nope"], ["--residual", "nope"]),
+    (["--storage", "/nonexistent/dir/x.journal"], ["--storage", "/nonexistent/dir", "does not exist"]),
 ])
 def test_option_errors_name_the_option(argv, names, capsys, tmp_path):
     assert tune.main([*argv, "--out", str(tmp_path / "x")]) == 2

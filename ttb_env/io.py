@@ -106,6 +106,23 @@ def check_output_file(path, option: str) -> Path:
     return path
 
 
+def check_output_folder(path, option: str) -> Path:
+    """Refuse, before any work, an output folder ``path`` (given as ``option``) that cannot be made or
+    written: a file of that name, or its nearest existing parent not a writable folder.  Returns ``path``
+    as a ``Path``."""
+    path = Path(os.fspath(path))
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{option} = {str(path)!r} is invalid: it is a file, give a folder")
+    above = path
+    while not above.exists() and above.parent != above:
+        above = above.parent
+    if not above.is_dir():
+        raise InputError(f"{option} = {str(path)!r} is invalid: {str(above)!r} is a file, not a folder")
+    if not os.access(above, os.W_OK | os.X_OK):
+        raise InputError(f"{option} = {str(path)!r} is invalid: {str(above)!r} is not writable")
+    return path
+
+
 def read_json(path, what: str = "file"):
     """The JSON content of ``path``; a missing, unreadable or corrupt file raises :class:`InputError`
     naming ``what`` and the path (one line)."""

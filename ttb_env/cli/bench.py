@@ -83,7 +83,9 @@ def run(a) -> int:
     import functools
 
     from ..benchmark import OracleGrid, bench, get_suite
+    from ..io import check_output_folder
 
+    check_output_folder(a.out, "--out")
     if a.n_jobs == 0:
         raise ValueError("--n-jobs = 0 is invalid: valid is an integer >= 1, or negative (-1 = all cores, joblib)")
     suite = get_suite(a.suite)

@@ -32,6 +32,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def run(a) -> int:
     """Run the convergence study of the parsed arguments ``a``; print its Markdown table."""
+    from ..io import check_output_file, check_output_folder
+
+    check_output_folder(a.out, "--out")
+    if a.cache is not None:
+        check_output_file(a.cache, "--cache")
     t0 = time.perf_counter()
     path = converge(a.preset, a.speed, a.out, a.quick, a.jobs, not a.no_progress, a.cache,
                     physics="exact" if a.exact else "fast")

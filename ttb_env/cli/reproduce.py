@@ -38,8 +38,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def run(a) -> int:
     """Make the figures of the parsed arguments ``a`` (mode counts, time step [s], grids)."""
+    from ..io import check_output_file, check_output_folder
+
     if not a.all and not a.figure:
         raise ValueError("reproduce: give --figure N (4..11) or --all")
+    check_output_folder(a.out, "--out")
+    if a.cache is not None:
+        check_output_file(a.cache, "--cache")
     figs = sorted(FIGURES) if a.all else sorted(set(a.figure))
     mb, mr, dt = 8, (128 if a.converged else 8), 1e-3
     pick = lambda v, default: default if v is None else v  # noqa: E731

@@ -42,7 +42,7 @@ import numpy as np
 from agents.options import at_least, check_env_id, make_checked_env, parse_env_kwargs
 from agents.sb3 import ALGOS
 from ttb_env.envs.config import DEFAULT_ENV_ID
-from ttb_env.io import InputError
+from ttb_env.io import InputError, check_output_folder
 
 PRESETS = {"default": 1.0, "long": 5.0, "smoke": None}
 PROG = "train.py"
@@ -128,6 +128,9 @@ def prepare(a) -> SimpleNamespace:
     if a.resume and a.overwrite:
         raise InputError("--resume and --overwrite exclude each other: continue the run, or start again")
     env_kwargs = parse_env_kwargs(a.env_kwargs)
+    if env_kwargs.get("render_mode") is not None:
+        raise InputError(f"--env-kwargs render_mode = {env_kwargs['render_mode']!r} is invalid: the training envs "
+                         f"render nothing (valid: None; frames of a trained model: evaluate.py --frames)")
     residual = _residual_option(a)
     oracle_grid(a.oracle_grid)
     hp, n_envs, n_timesteps, norm_kwargs, noise = split_hyperparams(
@@ -144,9 +147,7 @@ def prepare(a) -> SimpleNamespace:
         n_envs = a.n_envs
     check_training_seed(a.seed, "--seed")
     check_training_seed(a.seed + n_envs - 1, f"--seed + n_envs - 1 (n_envs = {n_envs})")
-    out = Path(a.out or f"runs/{a.algo}-{a.env.split('/')[-1]}-s{a.seed}")
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out = {str(out)!r} is invalid: it is a file, give a folder")
+    out = check_output_folder(a.out or f"runs/{a.algo}-{a.env.split('/')[-1]}-s{a.seed}", "--out")
     return SimpleNamespace(env_kwargs=env_kwargs, hp=hp, n_envs=n_envs, n_timesteps=n_timesteps,
                            norm_kwargs=norm_kwargs, noise=noise, out=out, residual=residual)
 
@@ -269,6 +270,22 @@ def _same_run(a, plan) -> None:
                              f"give the same --{key.replace('_', '-')} (or another --out)")
 
 
+def _check_records(out: Path) -> None:
+    """``--resume``: the run folder's ``eval_log.csv`` and ``best/best.json`` readable, before any work (one
+    line naming the bad file and line; a corrupt ``validation_baselines.json`` is computed again)."""
+    from agents.checkpoints import read_eval_log
+    from ttb_env.io import read_json
+
+    read_eval_log(out / "eval_log.csv")
+    best = out / "best" / "best.json"
+    if best.exists():
+        rec = read_json(best, "best.json")
+        if not (isinstance(rec, dict) and isinstance(rec.get("timesteps"), int)
+                and isinstance(rec.get("mean_return"), (int, float))):
+            raise InputError(f"best.json {str(best)!r} is corrupt: no timesteps and mean_return; fix or remove "
+                             f"best/ (the checkpoint's copy is restored)")
+
+
 def _clear_outputs(out: Path, why: str) -> None:
     """Remove what an earlier run wrote in ``out`` (:data:`RUN_OUTPUTS`; not its TensorBoard logs)."""
     removed = False
@@ -287,10 +304,11 @@ def _clear_outputs(out: Path, why: str) -> None:
 
 def _load_checkpoint(cp, Algo, venv, vecnorm, device, allow_pickle):
     """Load the verified checkpoint ``cp`` into a model on ``venv`` (and ``vecnorm``); any failure raises."""
-    from agents import normalization
+    from agents import normalization, resume
     from agents.checkpoints import LEGACY_REPLAY, load_replay_buffer
 
-    model = Algo.load(cp.file("model"), env=venv, device=device)
+    # force_reset=False: the zip's _last_obs is the replayed envs' (SB3 would reset them with the first seeds)
+    model = Algo.load(cp.file("model"), env=venv, device=device, force_reset=False)
     rb = cp.file("replay_buffer")
     if rb is not None:
         if rb.name == LEGACY_REPLAY or rb.suffix == ".pkl":
@@ -309,24 +327,32 @@ def _load_checkpoint(cp, Algo, venv, vecnorm, device, allow_pickle):
         vecnorm.training = True
     if int(model.num_timesteps) != cp.steps:
         raise InputError(f"{cp.file('model')} holds {model.num_timesteps} steps, its state.json {cp.steps}")
-    return model
+    ts = cp.file("train_state")
+    if ts is None:  # a checkpoint of an earlier version: the envs start new episodes, the generators as seeded
+        print(f"{PROG}: {cp.path} holds no training state ({resume.FILE}): the resumed run continues from the "
+              f"model but is not the uninterrupted run", file=sys.stderr)
+        return model, None
+    state = resume.load(ts)
+    resume.restore_envs(model, state)
+    return model, state
 
 
 def resume(ckpt: Path, Algo, venv, vecnorm, device, allow_pickle):
-    """The model of the newest good checkpoint under ``ckpt`` and that checkpoint, or ``(None, None)`` when
-    there is none; a bad one (state, checksum, load) falls back to the one before, with a one-line message.
-    All bad: :class:`~ttb_env.io.InputError` naming each."""
+    """``(model, checkpoint, training state)`` of the newest good checkpoint under ``ckpt`` (the training envs
+    replayed to its state: :mod:`agents.resume`), or ``(None, None, None)`` when there is none; a bad one
+    (state, checksum, load, replay) falls back to the one before, with a one-line message.  All bad:
+    :class:`~ttb_env.io.InputError` naming each."""
     from agents.checkpoints import find_checkpoints, verify
 
     cps = find_checkpoints(ckpt)
     if not cps:
         print(f"{PROG}: no checkpoint in {ckpt}; starting from scratch", file=sys.stderr)
-        return None, None
+        return None, None, None
     bad = []
     for i, cp in enumerate(cps):
         try:
             verify(cp, allow_pickle)
-            model = _load_checkpoint(cp, Algo, venv, vecnorm, device, allow_pickle)
+            model, state = _load_checkpoint(cp, Algo, venv, vecnorm, device, allow_pickle)
         except Exception as e:  # noqa: BLE001 - any failure to load makes the checkpoint unusable
             reason = f"{type(e).__name__}: {e}" if not isinstance(e, InputError) else str(e)
             reason = " ".join(reason.split())
@@ -334,7 +360,7 @@ def resume(ckpt: Path, Algo, venv, vecnorm, device, allow_pickle):
             nxt = f"falling back to {cps[i + 1].path.name}" if i + 1 < len(cps) else "none left"
             print(f"{PROG}: checkpoint {cp.path} is unusable ({reason}); {nxt}", file=sys.stderr)
             continue
-        return model, cp
+        return model, cp, state
     raise InputError(f"--resume: no usable checkpoint in {str(ckpt)!r} ({'; '.join(bad)}); "
                      f"start again with --overwrite")
 
@@ -357,6 +383,7 @@ def train(a, on_eval=None, final: bool = True) -> Path:
                   f"(started {lock.took_over.get('started')}; not running)", file=sys.stderr)
         if a.resume:
             _same_run(a, plan)
+            _check_records(plan.out)
         else:
             _earlier_run(plan.out, a)
         check_heavy(a, plan)
@@ -380,7 +407,8 @@ def _run(a, plan, on_eval=None, final=True) -> Path:
     ckpt = out / "checkpoint"
     venv, vecnorm = make_env(a.env, n_envs, a.seed, env_kwargs, plan.norm_kwargs, plan.residual)
     Algo = algo_class(a.algo)
-    model, cp = resume(ckpt, Algo, venv, vecnorm, a.device, a.allow_pickle) if a.resume else (None, None)
+    model, cp, resumed = (resume(ckpt, Algo, venv, vecnorm, a.device, a.allow_pickle) if a.resume
+                          else (None, None, None))
     if a.resume and cp is None:  # killed before its first checkpoint: its evaluations are done again
         _clear_outputs(out, "the evaluations of the run killed before its first checkpoint removed")
     run = {"algo": a.algo, "env": a.env, "env_kwargs": env_kwargs, "seed": a.seed, "n_envs": n_envs,
@@ -416,8 +444,9 @@ def _run(a, plan, on_eval=None, final=True) -> Path:
                 "wall_s": clock["offset"] + time.time() - clock["t0"]}
 
     callbacks = make_callbacks(ckpt, a.checkpoint_freq, vecnorm, eval_fn, a.eval_freq, out / "eval_log.csv",
-                               best_dir=out / "best", best=best, keep=a.keep_checkpoints, on_eval=on_eval)
-    if a.eval_freq > 0 and not (out / "validation_baselines.json").exists():
+                               best_dir=out / "best", best=best, keep=a.keep_checkpoints, on_eval=on_eval,
+                               resumed=resumed)
+    if a.eval_freq > 0 and not _have_validation_baselines(out):
         validation_baselines(a, env_kwargs, out)
     remaining = max(0, n_timesteps - done)
     t0 = clock["t0"] = time.time()
@@ -466,6 +495,21 @@ def _policy(model, vecnorm, a, env_kwargs):
     return ResidualPolicy(model, base, scale, vecnorm, env=gym.make(a.env, **env_kwargs))
 
 
+def _have_validation_baselines(out: Path) -> bool:
+    """Whether ``out`` holds a good ``validation_baselines.json`` (a corrupt one is reported: computed again)."""
+    from agents.checkpoints import VALIDATION_BASELINES, read_validation_baselines
+
+    path = out / VALIDATION_BASELINES
+    if not path.exists():
+        return False
+    try:
+        read_validation_baselines(path)
+    except InputError as e:
+        print(f"{PROG}: {e}; computed again", file=sys.stderr)
+        return False
+    return True
+
+
 def validation_baselines(a, env_kwargs, out: Path) -> None:
     """Passive, softest and skyhook on the validation seeds: the reference lines of the learning curve."""
     import gymnasium as gym
@@ -504,6 +548,7 @@ def final_comparison(model, vecnorm, a, env_kwargs, out: Path, train_time: float
     import os
 
     from agents.evaluation import comparison_table, evaluate_task, save_results
+    from ttb_env.io import read_json
     from ttb_env.seeds import test_seeds
 
     seeds = list(test_seeds(a.eval_episodes))
@@ -520,8 +565,8 @@ def final_comparison(model, vecnorm, a, env_kwargs, out: Path, train_time: float
     tasks.update({n: ("policy", n, seeds) for n in names})
     tasks[f"{label} (trained)"] = ("policy", str(out / "model.zip"), seeds)
     best = out / "best" / "best.json"
-    if best.exists():  # the model with the best validation return during training
-        step = json.loads(best.read_text())["timesteps"]
+    if best.exists():  # the model with the best validation return during training (its own record)
+        step = read_json(best, "best.json")["timesteps"]
         tasks[f"{label} (best on validation, {step} steps)"] = ("policy", str(out / "best" / "model.zip"), seeds)
     if len(seeds) < 8 or (os.cpu_count() or 1) < 2:
         done = [evaluate_task(t, a.env, env_kwargs, a.device) for t in tasks.values()]
@@ -558,27 +603,35 @@ def final_comparison(model, vecnorm, a, env_kwargs, out: Path, train_time: float
 
 
 def plot_learning_curve(out: Path) -> None:
+    """``learning_curve.png`` from ``eval_log.csv`` and ``validation_baselines.json`` (both checked: a bad file
+    raises :class:`~ttb_env.io.InputError`, whose line names it)."""
+    from agents.checkpoints import VALIDATION_BASELINES, eval_log_columns, read_validation_baselines
+    from ttb_env.io import read_json
+
     log = out / "eval_log.csv"
     if not log.exists():
         return
+    data = eval_log_columns(log)
+    if not data:
+        return
+    refs = out / VALIDATION_BASELINES
+    refs = read_validation_baselines(refs) if refs.exists() else None
+    run = out / "run.json"
+    algo = str(read_json(run, "run.json").get("algo", "agent")).upper() if run.exists() else "AGENT"
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    data = np.genfromtxt(log, delimiter=",", names=True)
-    data = np.atleast_1d(data)
     fig, ax = plt.subplots(1, 2, figsize=(9, 3.2), constrained_layout=True)
     ax[0].plot(data["timesteps"], data["mean_return"], "o-")
     ax[0].set_xlabel("environment steps")
     ax[0].set_ylabel("mean return (validation seeds)")
-    run = out / "run.json"
-    algo = json.loads(run.read_text())["algo"].upper() if run.exists() else "agent"
-    ax[1].plot(data["timesteps"], data["a_w"], "o-", color="tab:red", label=f"{algo} (validation seeds)")
-    refs = out / "validation_baselines.json"
-    if refs.exists():
+    ax[1].plot(data["timesteps"], data.get("a_w", np.full(len(data["timesteps"]), np.nan)), "o-", color="tab:red",
+               label=f"{algo} (validation seeds)")
+    if refs is not None:
         styles = {"passive": ("0.4", "--"), "softest": ("tab:green", ":"), "skyhook": ("tab:purple", "-.")}
-        for name, r in json.loads(refs.read_text()).items():
+        for name, r in refs.items():
             c, ls = styles.get(name, ("k", "--"))
             ax[0].axhline(r["mean_return"], color=c, ls=ls, lw=1, label=name)
             ax[1].axhline(r["a_w"], color=c, ls=ls, lw=1, label=name)

@@ -3,7 +3,8 @@
 Layout of ``--out``::
 
     checkpoint/step-000012000/   model.zip, replay_buffer.npz (off-policy), vecnormalize.json,
-                                 best/ (hard links to the validation best at that step), state.json
+                                 train_state.npz (agents.resume), best/ (copies of the validation
+                                 best at that step), state.json
     checkpoint/step-000010000/   the one before (the last KEEP_CHECKPOINTS = 2 are kept)
     best/                        model.zip, vecnormalize.json, best.json (step and scores)
     eval_log.csv                 one row per validation evaluation (absolute steps)
@@ -53,8 +54,8 @@ EVAL_LOG = "eval_log.csv"
 _STEP_RE = re.compile(r"^step-(\d+)$")
 _REPLAY_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
 
-__all__ = ["KEEP_CHECKPOINTS", "Checkpoint", "append_eval_row", "find_checkpoints", "load_replay_buffer",
-           "prepare_resume", "read_eval_log", "save_best", "save_checkpoint", "save_replay_buffer", "verify"]
+__all__ = ["KEEP_CHECKPOINTS", "Checkpoint", "append_eval_row", "eval_log_columns", "find_checkpoints",
+           "load_replay_buffer", "prepare_resume", "read_eval_log", "read_validation_baselines", "save_best", "save_checkpoint", "save_replay_buffer", "verify"]
 
 
 def sha256(path) -> str:
@@ -133,18 +134,14 @@ class Checkpoint:
         return f"Checkpoint({str(self.path)!r}, steps={self.steps})"
 
 
-def _link_or_copy(src: Path, dst: Path) -> None:
-    try:
-        os.link(src, dst)
-    except OSError:
-        shutil.copy2(src, dst)
-
-
 def save_checkpoint(model, folder, vecnorm=None, best_dir=None, keep: int = KEEP_CHECKPOINTS) -> Path:
     """Write the checkpoint of ``model`` at its ``num_timesteps`` under ``folder`` (see the module
-    docstring): model, replay buffer (off-policy), VecNormalize statistics, the validation best of
-    ``best_dir`` (hard links), ``state.json`` last; then keep the newest ``keep`` checkpoints.
+    docstring): model, replay buffer (off-policy), VecNormalize statistics, the training state
+    (:mod:`agents.resume`: taken between two rollouts, where the callbacks call this), the validation
+    best of ``best_dir`` (copies, not hard links: a file of ``best/`` edited in place leaves every
+    checkpoint whole), ``state.json`` last; then keep the newest ``keep`` checkpoints.
     Returns the checkpoint's folder."""
+    from . import resume
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     steps = int(model.num_timesteps)
@@ -166,13 +163,14 @@ def save_checkpoint(model, folder, vecnorm=None, best_dir=None, keep: int = KEEP
                 put("replay_buffer", LEGACY_REPLAY, model.save_replay_buffer)
         if vecnorm is not None:
             put("vecnormalize", normalization.FILE, lambda p: normalization.save_stats(vecnorm, p))
+        put("train_state", resume.FILE, lambda p: resume.save(model, p))
         best = None
         if best_dir is not None and (Path(best_dir) / BEST_JSON).exists():
             best = read_json(Path(best_dir) / BEST_JSON, "best.json")
             (tmp / "best").mkdir()
             for name in (MODEL, normalization.FILE, BEST_JSON):
                 if (Path(best_dir) / name).exists():
-                    _link_or_copy(Path(best_dir) / name, tmp / "best" / name)
+                    shutil.copyfile(Path(best_dir) / name, tmp / "best" / name)
                     files[f"best/{name}"] = {"path": f"best/{name}"}
         for entry in files.values():
             p = tmp / entry["path"]
@@ -229,9 +227,15 @@ def verify(cp: Checkpoint, allow_pickle: bool = False) -> Checkpoint:
     if not isinstance(state, dict) or not isinstance(state.get("num_timesteps"), int) \
             or not isinstance(state.get("files"), dict) or "model" not in state["files"]:
         raise InputError(f"checkpoint state {str(cp.path / STATE)!r} is incomplete (num_timesteps, files.model)")
+    root = cp.path.resolve()
     for key, entry in state["files"].items():
-        name = entry["path"] if isinstance(entry, dict) else entry
+        name = entry.get("path") if isinstance(entry, dict) else entry
+        if not isinstance(name, str):
+            raise InputError(f"checkpoint state {str(cp.path / STATE)!r}: {key} names no file ({name!r})")
         p = cp.path / name
+        if not p.resolve().is_relative_to(root):  # (resolve: a symbolic link out of the folder too)
+            raise InputError(f"checkpoint state {str(cp.path / STATE)!r}: {key} file {name!r} is outside its "
+                             f"checkpoint folder: refused")
         if not p.is_file():
             raise InputError(f"{key} file {str(p)!r} is missing")
         if isinstance(entry, dict):
@@ -253,15 +257,69 @@ def verify(cp: Checkpoint, allow_pickle: bool = False) -> Checkpoint:
 
 
 def read_eval_log(path) -> tuple[list[str], list[list[str]]]:
-    """``(header, rows)`` of ``eval_log.csv`` (rows as strings; ``([], [])`` when there is none)."""
+    """``(header, rows)`` of ``eval_log.csv`` (rows as strings; ``([], [])`` when there is none).  A file
+    that is not such a log raises :class:`~ttb_env.io.InputError` naming it and the first bad line: a
+    header without ``timesteps`` first and ``mean_return``, a row of another length, a step that is no
+    integer >= 0, a ``mean_return`` that is no number, another value neither a number nor empty."""
     p = Path(path)
     if not p.exists():
         return [], []
-    lines = [ln for ln in p.read_text().splitlines() if ln.strip()]
+    try:
+        lines = [ln for ln in p.read_text(encoding="utf-8").splitlines() if ln.strip()]
+    except (OSError, UnicodeDecodeError) as e:
+        raise InputError(f"{EVAL_LOG} {str(p)!r} cannot be read: {' '.join(str(e).split())}") from None
     if not lines:
         return [], []
-    rows = [ln.split(",") for ln in lines[1:]]
-    return lines[0].split(","), rows
+    header, rows = lines[0].split(","), [ln.split(",") for ln in lines[1:]]
+    fix = "fix or remove it (--overwrite starts the run again)"
+    if header[0] != "timesteps" or "mean_return" not in header:
+        raise InputError(f"{EVAL_LOG} {str(p)!r} is corrupt: its header {lines[0][:80]!r} is not timesteps,"
+                         f"mean_return,...; {fix}")
+    ret = header.index("mean_return")
+    for n, r in enumerate(rows, start=2):
+        why = None
+        if len(r) != len(header):
+            why = f"{len(r)} values, the header {len(header)}"
+        elif not r[0].strip().isdigit():
+            why = f"timesteps = {r[0]!r} is no integer >= 0"
+        else:
+            for k, v in zip(header[1:], r[1:]):
+                try:
+                    float(v)
+                except ValueError:
+                    if v.strip() or k == "mean_return":
+                        why = f"{k} = {v!r} is no number"
+                        break
+        if why is None and not r[ret].strip():
+            why = "mean_return is empty"
+        if why is not None:
+            raise InputError(f"{EVAL_LOG} {str(p)!r} is corrupt: line {n} {lines[n - 1][:80]!r}: {why}; {fix}")
+    return header, rows
+
+
+def eval_log_columns(path) -> dict[str, np.ndarray]:
+    """The columns of ``eval_log.csv`` (:func:`read_eval_log`, checked) as float arrays by name (an empty
+    value NaN; ``timesteps`` integers); ``{}`` when there is none."""
+    header, rows = read_eval_log(path)
+    cols = {k: np.array([float(r[i]) if r[i].strip() else np.nan for r in rows]) for i, k in enumerate(header)}
+    if cols:
+        cols["timesteps"] = cols["timesteps"].astype(np.int64)
+    return cols
+
+
+VALIDATION_BASELINES = "validation_baselines.json"
+
+
+def read_validation_baselines(path) -> dict:
+    """``validation_baselines.json``: ``{name: {"mean_return": float, "a_w": float}}``; a missing, corrupt
+    or incomplete file raises :class:`~ttb_env.io.InputError` naming it."""
+    d = read_json(path, VALIDATION_BASELINES)
+    ok = isinstance(d, dict) and all(
+        isinstance(v, dict) and all(isinstance(v.get(k), (int, float)) and not isinstance(v.get(k), bool)
+                                    for k in ("mean_return", "a_w")) for v in d.values())
+    if not ok:
+        raise InputError(f"{VALIDATION_BASELINES} {str(path)!r} is corrupt: not {{name: {{mean_return, a_w}}}}")
+    return d
 
 
 def append_eval_row(path, steps: int, stats: dict) -> None:
@@ -293,7 +351,7 @@ def prepare_resume(out, cp: Checkpoint, log=sys.stderr) -> dict | None:
     out = Path(out)
     S = cp.steps
     header, rows = read_eval_log(out / EVAL_LOG)
-    kept = [r for r in rows if r and r[0].strip().isdigit() and int(r[0]) <= S]
+    kept = [r for r in rows if int(r[0]) <= S]
     if len(kept) != len(rows):
         atomic_write_text(out / EVAL_LOG, "\n".join(",".join(r) for r in [header] + kept) + "\n")
         print(f"train.py: {EVAL_LOG}: {len(rows) - len(kept)} evaluation(s) after step {S} dropped (evaluated again)",

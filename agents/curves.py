@@ -15,7 +15,6 @@ time), if any.  Prints a markdown table; ``--plot`` draws the curves against ste
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from dataclasses import dataclass
@@ -23,8 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
+from agents.checkpoints import VALIDATION_BASELINES, eval_log_columns, read_validation_baselines
 from agents.evaluation import fmt_pct_ci
-from ttb_env.io import InputError
+from ttb_env.io import InputError, read_json
 
 
 @dataclass
@@ -46,14 +46,14 @@ def load_run(folder) -> Run:
     log = folder / "eval_log.csv"
     if not log.exists():
         raise InputError(f"run = {str(folder)!r} is invalid: it has no eval_log.csv (trained with --eval-freq 0?)")
-    data = np.atleast_1d(np.genfromtxt(log, delimiter=",", names=True))
-    names = data.dtype.names or ()
+    data = eval_log_columns(log)
+    names = tuple(data)
     if "timesteps" not in names or "a_w" not in names:
         raise InputError(f"run = {str(folder)!r} is invalid: its eval_log.csv has no timesteps/a_w columns")
-    wall = data["wall_s"] if "wall_s" in names else np.full(len(data), math.nan)
-    refs_file = folder / "validation_baselines.json"
-    refs = {k: v["a_w"] for k, v in json.loads(refs_file.read_text()).items()} if refs_file.exists() else {}
-    test = json.loads((folder / "evaluation.json").read_text()) if (folder / "evaluation.json").exists() else None
+    wall = data["wall_s"] if "wall_s" in names else np.full(len(data["timesteps"]), math.nan)
+    refs_file = folder / VALIDATION_BASELINES
+    refs = ({k: v["a_w"] for k, v in read_validation_baselines(refs_file).items()} if refs_file.exists() else {})
+    test = read_json(folder / "evaluation.json", "evaluation.json") if (folder / "evaluation.json").exists() else None
     return Run(folder, data["timesteps"].astype(int), data["a_w"].astype(float), wall.astype(float), refs, test)
 
 

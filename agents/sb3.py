@@ -213,19 +213,25 @@ class EverySteps:
 
 
 def make_callbacks(ckpt_dir, ckpt_freq, vecnorm, eval_fn=None, eval_freq=0, log_path=None, best_dir=None,
-                   best=None, keep=checkpoints.KEEP_CHECKPOINTS, on_eval=None):
+                   best=None, keep=checkpoints.KEEP_CHECKPOINTS, on_eval=None, resumed=None):
     """Comfort-logging, validation and checkpoint callbacks, on absolute schedules (every ``eval_freq``
     and ``ckpt_freq`` environment steps counted from 0, whatever step the run starts at).
 
-    At a step where both are due, the validation runs first, so that the checkpoint holds the validation
-    best up to and including its step.  With ``best_dir``, the model (and VecNormalize statistics) with
-    the highest validation ``mean_return`` so far is kept there (atomically; ``best.json`` names its
-    step and scores); ``best``: the best record so far (a resumed run's, from
-    :func:`agents.checkpoints.prepare_resume`).  ``eval_fn(model) -> {name: value}``; each evaluation is
-    a row of ``log_path`` (``eval_log.csv``), then ``on_eval(steps, stats)`` is called (it may raise to
-    stop the run: the row is written first); checkpoints (:func:`agents.checkpoints.save_checkpoint`)
-    keep the newest ``keep``."""
+    A validation runs at the first step at or past each multiple of ``eval_freq``; a checkpoint at the
+    first rollout start at or past each multiple of ``ckpt_freq`` (between two rollouts, after the
+    previous one's training: the state a resumed run continues from exactly, :mod:`agents.resume`), so
+    that the checkpoint holds every validation up to its step.  With ``best_dir``, the model (and
+    VecNormalize statistics) with the highest validation ``mean_return`` so far is kept there
+    (atomically; ``best.json`` names its step and scores); ``best``: the best record so far (a resumed
+    run's, from :func:`agents.checkpoints.prepare_resume`).  ``eval_fn(model) -> {name: value}``; each
+    evaluation is a row of ``log_path`` (``eval_log.csv``), then ``on_eval(steps, stats)`` is called (it
+    may raise to stop the run: the row is written first); checkpoints
+    (:func:`agents.checkpoints.save_checkpoint`) keep the newest ``keep``.  ``resumed``: the training
+    state of the checkpoint a resumed run loaded (:func:`agents.resume.load`), whose random generators
+    are put back at the first rollout start."""
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+
+    from . import resume
 
     class ComfortLogger(BaseCallback):
         """Logs the env's end-of-episode comfort metrics (``info``) to TensorBoard under ``comfort/``."""
@@ -239,19 +245,39 @@ def make_callbacks(ckpt_dir, ckpt_freq, vecnorm, eval_fn=None, eval_freq=0, log_
             return True
 
     class Every(BaseCallback):
-        """Calls ``action(callback, num_timesteps)`` on the absolute schedule :class:`EverySteps` of ``freq``."""
+        """Calls ``action(callback, num_timesteps)`` on the absolute schedule :class:`EverySteps` of ``freq``,
+        checked after every step, or at every rollout start with ``at_rollout_start``."""
 
-        def __init__(self, freq, action):
+        def __init__(self, freq, action, at_rollout_start=False):
             super().__init__()
-            self.freq, self.action, self.schedule = freq, action, None
+            self.freq, self.action, self.schedule, self.at_rollout_start = freq, action, None, at_rollout_start
 
         def _on_training_start(self) -> None:
             self.schedule = EverySteps(self.freq, self.num_timesteps)
 
-        def _on_step(self) -> bool:
+        def _check(self):
             if self.schedule.due(self.num_timesteps):
                 self.action(self, self.num_timesteps)
+
+        def _on_step(self) -> bool:
+            if not self.at_rollout_start:
+                self._check()
             return True
+
+        def _on_rollout_start(self) -> None:
+            if self.at_rollout_start:
+                self._check()
+
+    class RestoreRandom(BaseCallback):
+        """At the resumed run's first rollout start: the checkpoint's random generators back."""
+
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_start(self) -> None:
+            if self.state is not None:
+                resume.restore_random(self.model, self.state)
+                self.state = None
 
     def checkpoint(cb, _):
         """Model, replay buffer, VecNormalize statistics, the validation best (atomic, verified on resume)."""
@@ -274,7 +300,10 @@ def make_callbacks(ckpt_dir, ckpt_freq, vecnorm, eval_fn=None, eval_freq=0, log_
             on_eval(int(steps), stats)
 
     cbs = [ComfortLogger()]
+    if resumed is not None:
+        cbs.append(RestoreRandom())
+        cbs[-1].state = resumed
     if eval_fn is not None and eval_freq > 0:
         cbs.append(Every(eval_freq, held_out_eval))
-    cbs.append(Every(ckpt_freq, checkpoint))
+    cbs.append(Every(ckpt_freq, checkpoint, at_rollout_start=True))
     return CallbackList(cbs)

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import numpy as np
+from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from ttb_env.envs.vector import TrainTrackBridgeVectorEnv
@@ -16,6 +17,10 @@ class SB3VecEnvAdapter(VecEnv):
     episode's first observation and puts the last one in ``infos[i]["terminal_observation"]``
     (``TimeLimit.truncated`` when truncated and not terminated); ``reset()`` uses the seeds of
     :meth:`seed` (sub-env ``i`` gets ``seed + i``) and the options of ``set_options``.
+
+    Each sub-env's current episode is kept as its replay (:meth:`episodes`): the state of its random
+    generator before the episode's draw and the actions since, so that :meth:`replay` puts a fresh
+    adapter in the same state bit for bit (a resumed training run, :mod:`agents.resume`).
     """
 
     def __init__(self, venv: TrainTrackBridgeVectorEnv | None = None, num_envs: int | None = None, **kwargs):
@@ -25,14 +30,74 @@ class SB3VecEnvAdapter(VecEnv):
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions = None
         self.render_mode = None
+        N = venv.num_envs
+        self._episode_rng = [None] * N          # bit generator state before the episode's draw (None: unknown)
+        self._episode_actions = [[] for _ in range(N)]  # float64 actions since the episode's start
+        self._replayable = True                 # False once a reset had options (not recorded)
+
+    def _rng_state(self, i):
+        rng = self.venv._np_randoms[i]
+        return None if rng is None else rng.bit_generator.state
 
     def reset(self):
         seeds = [None if sd is None else int(sd) for sd in self._seeds]
         opts = self._options[0] if self._options and self._options[0] else None
+        for i, sd in enumerate(seeds):
+            self._episode_rng[i] = (seeding.np_random(sd)[0].bit_generator.state if sd is not None
+                                    else self._rng_state(i))
+            self._episode_actions[i] = []
+        self._replayable = opts is None
         obs, _ = self.venv.reset(seed=seeds, options=opts)
         self.venv._autoreset[:] = False
         self._reset_seeds()
         self._reset_options()
+        return obs
+
+    def episodes(self) -> dict:
+        """The replay of every sub-env's current episode: ``rng`` (bit generator states, JSON-able),
+        ``seeds`` (the sub-envs' ``np_random_seed``), ``actions`` (a list of ``(n_steps_i, n_act)``
+        float64 arrays) and ``obs`` (the current observations).  Raises ``ValueError`` when an episode
+        cannot be replayed (an unseeded first reset or reset options)."""
+        if not self._replayable or any(r is None for r in self._episode_rng):
+            raise ValueError("the training envs cannot be replayed: a reset without a seed or with options")
+        n_act = self.venv.single_action_space.shape[0]
+        return {"rng": list(self._episode_rng), "seeds": list(self.venv._np_random_seeds),
+                "actions": [np.array(a, np.float64).reshape(-1, n_act) for a in self._episode_actions],
+                "obs": self.venv.core.obs.copy()}
+
+    def replay(self, episodes: dict) -> np.ndarray:
+        """Put the sub-envs in the state that :meth:`episodes` recorded (each episode drawn again from its
+        generator state and stepped again with its actions); returns the observations, which must equal
+        the recorded ones bit for bit (else ``ValueError``)."""
+        venv, N = self.venv, self.num_envs
+        rng, actions = episodes["rng"], episodes["actions"]
+        if len(rng) != N or len(actions) != N:
+            raise ValueError(f"the replay holds {len(rng)} envs, the training env {N}: resume with the same --n-envs")
+        for i in range(N):
+            g = np.random.Generator(getattr(np.random, rng[i]["bit_generator"])())
+            g.bit_generator.state = rng[i]
+            venv._np_randoms[i], venv._np_random_seeds[i] = g, episodes["seeds"][i]
+            self._episode_rng[i] = rng[i]
+            self._episode_actions[i] = list(np.asarray(actions[i], np.float64))
+        venv._reset_envs(np.arange(N), [None] * N, None)
+        venv._autoreset[:] = False
+        venv._held[:] = False
+        venv._started = True
+        n = np.array([len(a) for a in actions])
+        shape = (N,) + venv.single_action_space.shape
+        for t in range(int(n.max(initial=0))):
+            active = n > t
+            a = np.zeros(shape)
+            for i in np.flatnonzero(active):
+                a[i] = actions[i][t]
+            _, done, _ = venv._step_core(a, active)
+            if done.any():
+                raise ValueError(f"the replay of the training envs ended an episode at its step {t + 1} "
+                                 f"(env {int(np.flatnonzero(done)[0])}): not the recorded state")
+        obs = venv.core.obs.copy()
+        if not np.array_equal(obs, episodes["obs"]):
+            raise ValueError("the replay of the training envs reached other observations than recorded")
+        self._replayable = True
         return obs
 
     def step_async(self, actions):
@@ -42,6 +107,9 @@ class SB3VecEnvAdapter(VecEnv):
         venv = self.venv
         N = self.num_envs
         rew, done, info = venv._step_core(self._actions, np.ones(N, bool))
+        act = self.venv.task.actions(self._actions, (N,) + venv.single_action_space.shape)
+        for i in range(N):
+            self._episode_actions[i].append(act[i].copy())
         obs = venv.core.obs.copy()
         truncated = np.zeros(N, bool)
         infos = _unbatch(info, N)
@@ -50,6 +118,8 @@ class SB3VecEnvAdapter(VecEnv):
             for i in idx:
                 infos[i]["terminal_observation"] = obs[i].copy()
                 infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not done[i])
+                self._episode_rng[i] = self._rng_state(i)
+                self._episode_actions[i] = []
             venv._reset_envs(idx, [None] * len(idx), None)
             obs[idx] = venv.core.obs[idx]
         return obs, rew.astype(np.float32), done.copy(), infos

@@ -211,3 +211,91 @@ def test_truncated_checkpoint_falls_back_to_the_previous_one(tmp_path, capsys):
     # and a new run in the folder is refused without --overwrite
     assert train.main(args) == 2
     assert "--overwrite" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------- run folders that break (issue 34, point 6)
+
+def _short(out, steps, *extra):
+    """A PPO run of the one-span id (1-3 s episodes) with validations every 128 steps."""
+    return ["--algo", "ppo", "--preset", "smoke", "--timesteps", str(steps), "--n-envs", "1", "--out", str(out),
+            "--env", "ttb_env/TrainTrackBridge-v1", "--eval-freq", "128", "--checkpoint-freq", "64",
+            "--eval-episodes", "1", "--oracle-grid", "none", "--no-progress", *extra, "--env-kwargs", *SMALL]
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    out = tmp_path_factory.mktemp("finished") / "run"
+    assert train.main(_short(out, 256)) == 0
+    return out
+
+
+def _copy(finished, tmp_path):
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(finished, out)
+    (out / ".lock").unlink(missing_ok=True)
+    return out
+
+
+def test_best_copies_in_checkpoints_survive_an_edit_in_place(finished, tmp_path):
+    """best/ of each checkpoint holds copies, not hard links: writing into best/best.json in place leaves
+    every checkpoint's checksums whole, and the run resumes."""
+    out = _copy(finished, tmp_path)
+    cps = _newest(out)
+    assert all((c.path / "best" / "best.json").exists() for c in cps)
+    assert all(p.stat().st_nlink == 1 for c in cps for p in (c.path / "best").iterdir())
+    with open(out / "best" / "best.json", "r+") as fh:   # in place: the same inode
+        fh.write(" ")
+    for c in _newest(out):
+        checkpoints.verify(c)
+
+
+@pytest.mark.parametrize("text, names", [
+    ("timesteps,mean_return,a_w,sperling_wz,wall_s\n128,-5,0.1,1,3\n1000,,,,\n", ["line 3", "'1000,,,,'"]),
+    ("timesteps,mean_return,a_w,sperling_wz,wall_s\n128,-5,0.1\n", ["line 2", "3 values"]),
+    ("\x00\x01garbage,\n1,2\n", ["header"]),
+])
+def test_corrupt_eval_log_is_one_line_before_any_work(finished, tmp_path, capsys, text, names):
+    out = _copy(finished, tmp_path)
+    (out / "eval_log.csv").write_text(text)
+    before = sorted(p.name for p in (out / "checkpoint").iterdir())
+    capsys.readouterr()
+    assert train.main(_short(out, 320, "--resume")) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("train.py: error: eval_log.csv") and "corrupt" in err[0], err
+    assert all(n in err[0] for n in names), err[0]
+    assert sorted(p.name for p in (out / "checkpoint").iterdir()) == before      # nothing ran
+    with pytest.raises(ValueError, match="eval_log.csv .* is corrupt"):
+        train.plot_learning_curve(out)                               # nor a traceback of the plot
+
+
+def test_corrupt_validation_baselines_are_computed_again(finished, tmp_path, capsys):
+    out = _copy(finished, tmp_path)
+    good = json.loads((out / "validation_baselines.json").read_text())
+    (out / "validation_baselines.json").write_text('{"passive": {"mean_return": ')
+    capsys.readouterr()
+    assert train.main(_short(out, 320, "--resume")) == 0
+    err = capsys.readouterr().err
+    assert "validation_baselines.json" in err and "computed again" in err
+    assert json.loads((out / "validation_baselines.json").read_text()) == good   # the same episodes again
+    assert (out / "learning_curve.png").stat().st_size > 0
+
+
+def test_checkpoint_file_outside_its_folder_is_refused(tmp_path):
+    """A state.json naming ../../outside_model.zip (with its right checksum) is refused, not loaded."""
+    outside = tmp_path / "outside_model.zip"
+    outside.write_bytes(b"PK not a model")
+    cp = tmp_path / "run" / "checkpoint" / "step-000000064"
+    cp.mkdir(parents=True)
+    rel = "../../../outside_model.zip"
+    assert (cp / rel).resolve() == outside.resolve()
+    state = {"num_timesteps": 64, "files": {"model": {"path": rel, "bytes": outside.stat().st_size,
+                                                      "sha256": checkpoints.sha256(outside)}}}
+    (cp / "state.json").write_text(json.dumps(state))
+    with pytest.raises(ValueError, match=r"model file '\.\./\.\./\.\./outside_model\.zip' is outside its checkpoint"):
+        checkpoints.verify(checkpoints.Checkpoint(cp, 64))
+    state["files"]["model"]["path"] = str(outside)                # an absolute path too
+    (cp / "state.json").write_text(json.dumps(state))
+    with pytest.raises(ValueError, match="is outside its checkpoint folder"):
+        checkpoints.verify(checkpoints.Checkpoint(cp, 64))

@@ -187,7 +187,7 @@ def test_truncated_checkpoint_falls_back_to_the_previous_one(tmp_path, capsys):
     assert [c.steps for c in cps] == [256, 192]                  # older ones removed
     for c in cps:
         checkpoints.verify(c)
-        assert set(c.state["files"]) == {"model", "vecnormalize"}
+        assert set(c.state["files"]) == {"model", "vecnormalize", "train_state"}
         assert all(len(e["sha256"]) == 64 for e in c.state["files"].values())
     model = cps[0].path / "model.zip"
     model.write_bytes(model.read_bytes()[: model.stat().st_size // 2])

@@ -17,7 +17,8 @@ the last ``--keep-checkpoints`` kept, each with the sizes and SHA-256 of its fil
 the held-out test episodes, seeds 1000+) and ``learning_curve.png``.
 
 Runs stay whole: evaluations and checkpoints fall at multiples of their frequencies counted from
-step 0, so that a run resumed after a kill (``--resume``, from the newest checkpoint that passes its
+step 0 (a checkpoint at the next rollout start, with the training state of :mod:`agents.resume`), so
+that a run resumed after a kill (``--resume``, from the newest checkpoint that passes its
 checksums and loads, else the one before) evaluates at the same steps, keeps ``best/`` and
 ``eval_log.csv`` (the evaluations after its checkpoint are done again) and ends with the same files
 as an uninterrupted one.  ``--out`` is locked while a run lasts (a second run on it is refused,

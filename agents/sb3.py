@@ -271,6 +271,10 @@ def make_callbacks(ckpt_dir, ckpt_freq, vecnorm, eval_fn=None, eval_freq=0, log_
     class RestoreRandom(BaseCallback):
         """At the resumed run's first rollout start: the checkpoint's random generators back."""
 
+        def __init__(self, state):
+            super().__init__()
+            self.state = state
+
         def _on_step(self) -> bool:
             return True
 
@@ -301,8 +305,7 @@ def make_callbacks(ckpt_dir, ckpt_freq, vecnorm, eval_fn=None, eval_freq=0, log_
 
     cbs = [ComfortLogger()]
     if resumed is not None:
-        cbs.append(RestoreRandom())
-        cbs[-1].state = resumed
+        cbs.append(RestoreRandom(resumed))
     if eval_fn is not None and eval_freq > 0:
         cbs.append(Every(eval_freq, held_out_eval))
     cbs.append(Every(ckpt_freq, checkpoint, at_rollout_start=True))

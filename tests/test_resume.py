@@ -1,7 +1,8 @@
 """A run killed after a checkpoint and resumed is the uninterrupted run (issue 34, point 5): the same
 steps, eval_log.csv (every column but the wall time), best/, learning curve, final model (weights, replay
 buffer, training state, VecNormalize statistics) and final evaluation, bit for bit on the CPU; PPO (with
-gSDE) and SAC (killed before and after learning_starts), killed at several points after a checkpoint."""
+gSDE) and SAC (killed before and after learning_starts), killed at several points after a checkpoint, and a
+residual policy (its baseline's estimator state restored)."""
 
 import hashlib
 import json
@@ -26,7 +27,9 @@ class Killed(Exception):
 
 
 def _argv(out, algo):
-    return ["--algo", algo, "--preset", "smoke", "--timesteps", str(STEPS), "--n-envs", "2", "--out", str(out),
+    """A tiny run: ``algo`` as ``ppo``/``sac``, or ``ppo+skyhook`` (a residual policy on skyhook)."""
+    algo, _, base = algo.partition("+")
+    return (["--residual", base] if base else []) + ["--algo", algo, "--preset", "smoke", "--timesteps", str(STEPS), "--n-envs", "2", "--out", str(out),
             "--env", "ttb_env/TrainTrackBridge-v1", "--eval-freq", "96", "--checkpoint-freq", "64",
             "--eval-episodes", "1", "--oracle-grid", "none", "--no-progress",
             "--hyperparams", "policy_kwargs:dict(net_arch=[16])", "--env-kwargs", *SMALL]
@@ -67,7 +70,7 @@ def _record(out: Path) -> dict:
 
     from agents.sb3 import algo_class
 
-    algo = json.loads((out / "run.json").read_text())["algo"]
+    algo = json.loads((out / "run.json").read_text())["algo"]  # (the residual's model: the plain algorithm)
     rec = {"eval_log": _without_wall(out / "eval_log.csv")}
     best = json.loads((out / "best" / "best.json").read_text())
     best.pop("wall_s")
@@ -95,7 +98,7 @@ def uninterrupted(tmp_path_factory):
 
     def get(algo):
         if algo not in runs:
-            out = tmp_path_factory.mktemp(f"full-{algo}")
+            out = tmp_path_factory.mktemp(f"full-{algo.replace('+', '-')}")
             assert train.main(_argv(out, algo)) == 0
             runs[algo] = _record(out)
         return runs[algo]
@@ -104,7 +107,8 @@ def uninterrupted(tmp_path_factory):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("algo, kill", [("ppo", 130), ("ppo", 250), ("ppo", 400), ("sac", 70), ("sac", 300)])
+@pytest.mark.parametrize("algo, kill", [("ppo", 130), ("ppo", 250), ("ppo", 400), ("sac", 70), ("sac", 300),
+                                        ("ppo+skyhook", 250)])
 def test_killed_and_resumed_run_is_the_uninterrupted_run(tmp_path, monkeypatch, uninterrupted, algo, kill, capsys):
     """Killed at ``kill`` steps (after the checkpoint at the last rollout start at or past a multiple of 64:
     evaluations between it and the kill are done again) and resumed: the same files."""

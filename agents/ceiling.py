@@ -17,7 +17,7 @@ seconds.  Expensive by design: ``n_samples x n_iters x horizon / replan`` sub-en
 
 With ``preview`` = D [m] the planner knows the true track only D m ahead of the train's front axle: beyond,
 each plan's future rides a track drawn from the same spectrum with another seed (one draw per replan, faded
-in over :data:`FADE` m), so ``preview = 0`` is the no-preview ceiling of this planner.
+in over :data:`FADE` m, smoothly), so ``preview = 0`` is the no-preview ceiling of this planner.
 """
 
 from __future__ import annotations
@@ -26,15 +26,15 @@ import math
 import time
 from dataclasses import asdict, dataclass
 
-import gymnasium as gym
 import numpy as np
 
-import ttb_env  # noqa: F401  (registers the ids)
+from ttb_env.rollout import Episode
 
 from .baselines import Skyhook
 
-#: fade-in length of the unknown track beyond the preview distance [m]
-FADE = 5.0
+#: fade-in length of the unknown track beyond the preview distance [m] (the planner's effective preview is
+#: about ``preview + FADE / 2``)
+FADE = 10.0
 
 
 @dataclass(frozen=True)
@@ -74,14 +74,16 @@ class CeilingConfig:
 
 
 class CeilingPlanner:
-    """The planner for episodes of ``env_id`` with ``env_kwargs`` (:class:`CeilingConfig` ``config``)."""
+    """The planner for the episodes of ``env`` (a single env of this package, wrapped or not: it rides that env)
+    with the settings ``config`` (:class:`CeilingConfig`).  Its candidates run on a vector env of ``env``'s
+    configuration (every key of its config)."""
 
-    def __init__(self, env_id: str = "ttb_env/Line-v1", env_kwargs: dict | None = None,
-                 config: CeilingConfig = CeilingConfig()):
-        self.env_id, self.env_kwargs, self.config = env_id, dict(env_kwargs or {}), config
-        self.env = gym.make(env_id, **self.env_kwargs).unwrapped
-        self.vec = gym.make_vec(env_id, num_envs=config.n_samples, vectorization_mode="vector_entry_point",
-                                **self.env_kwargs).unwrapped
+    def __init__(self, env, config: CeilingConfig = CeilingConfig()):
+        from ttb_env.envs.vector import TrainTrackBridgeVectorEnv
+
+        self.env = env.unwrapped
+        self.config = config
+        self.vec = TrainTrackBridgeVectorEnv(num_envs=config.n_samples, **self.env.config)
         self.sky = Skyhook.from_env(self.env)
         dt = self.env.config["control_interval"]
         self.steps = dict(block=_steps(config.block, dt, "block"), replan=_steps(config.replan, dt, "replan"),
@@ -90,6 +92,7 @@ class CeilingPlanner:
         self.n_act = self.env.action_space.shape[0]
         self.rng = np.random.default_rng(config.seed)
         self.sub_steps = 0  # sub-env steps of the planner so far
+        self._alt = None
 
     # ------------------------------------------------------------ one plan
 
@@ -122,7 +125,7 @@ class CeilingPlanner:
             track.restore()
         return cost
 
-    def plan(self, state, obs, sky_state, mean, x_front=None, track=None):
+    def plan(self, state, obs, sky_state, mean, track=None):
         """The best offset sequence from ``state`` (CEM around ``mean``, (n_blocks, n_act)) and its cost."""
         c = self.config
         sigma = np.full_like(mean, c.sigma)
@@ -142,11 +145,19 @@ class CeilingPlanner:
             sigma = np.maximum(elite.std(axis=0), c.sigma_min)
         return best, best_cost
 
+    def _track(self, state, seed, options, alt_seed):
+        """The unknown track of a plan from ``state`` (None: all of it is known)."""
+        if math.isinf(self.config.preview):
+            return None
+        return _UnknownTrack(self, state, seed, options, alt_seed)
+
     def _alt_env(self, options, alt_seed, seed):
         """A single env at the start of an episode of the real one's speed and spectrum but another track (an
         irregularity seed of its own, derived from the episode's ``seed`` and ``alt_seed``)."""
-        if not hasattr(self, "_alt"):
-            self._alt = gym.make(self.env_id, **self.env_kwargs).unwrapped
+        from ttb_env.envs.ttb import TrainTrackBridgeEnv
+
+        if self._alt is None:
+            self._alt = TrainTrackBridgeEnv(**self.env.config)
         env = self.env
         irr_seed = int(np.random.SeedSequence([int(seed), int(alt_seed), 7]).generate_state(1)[0])
         self._alt.reset(seed=0, options=dict(speed=float(env.speed), irregularity=env.episode_irregularity,
@@ -156,9 +167,9 @@ class CeilingPlanner:
     # ------------------------------------------------------------ one episode
 
     def episode(self, seed: int, options: dict | None = None) -> dict:
-        """Ride one episode (``reset(seed=seed, options=options)``) with the planner; returns the last step's
-        ``info`` values (numbers), the worst car's ``a_w`` [m/s²], and the cost: env steps, planner sub-env steps,
-        wall time [s]."""
+        """Ride one episode (``reset(seed=seed, options=options)``) with the planner: its
+        :class:`~ttb_env.rollout.Episode`; its cost (env steps, the planner's sub-env steps, wall time [s], the
+        settings) in :attr:`last_cost`."""
         env, c = self.env, self.config
         t0, sub0 = time.perf_counter(), self.sub_steps
         obs, info = env.reset(seed=seed, options=options)
@@ -170,11 +181,8 @@ class CeilingPlanner:
         alt_seed = 0
         while not done:
             state = env.get_state(records=False)
-            track = None
-            if math.isfinite(c.preview):
-                alt_seed += 1
-                track = _UnknownTrack(self, state, seed, options, alt_seed)
-            best, _ = self.plan(state, obs, sky_state, mean, track=track)
+            alt_seed += 1
+            best, _ = self.plan(state, obs, sky_state, mean, track=self._track(state, seed, options, alt_seed))
             for k in range(r):
                 a, sky_state = self.sky.predict(obs, state=sky_state, episode_start=False)
                 a = np.clip(a + best[k // b], -1.0, 1.0).astype(np.float32)
@@ -185,10 +193,38 @@ class CeilingPlanner:
                     break
             shift = r // b  # (the blocks executed)
             mean = np.concatenate([best[shift:], np.zeros((shift,) + best.shape[1:])])
-        out = {k: float(v) for k, v in info.items() if np.ndim(v) == 0 and not isinstance(v, str)}
-        out.update(ret=ret, env_steps=n_env, planner_steps=self.sub_steps - sub0, wall_s=time.perf_counter() - t0,
-                   config=asdict(c))
-        return out
+        self.last_cost = dict(env_steps=n_env, planner_steps=self.sub_steps - sub0,
+                              wall_s=time.perf_counter() - t0, planner=asdict(c))
+        return Episode(ret, info, n_env, True, False)
+
+
+class CeilingPolicy:
+    """The ceiling by name (:data:`NAMES`): each episode ridden by a :class:`CeilingPlanner` of the env it is given
+    (:func:`ttb_env.rollout.rollout` hands it the episode: ``ride_episode``).  Its cost of the last episode is in
+    :attr:`last_cost`.  It has no ``predict``: it needs the env itself, not only its observations."""
+
+    def __init__(self, config: CeilingConfig = CeilingConfig()):
+        self.config = config
+        self.last_cost = None
+
+    def ride_episode(self, env, seed, options=None):
+        planner = CeilingPlanner(env, self.config)
+        ep = planner.episode(seed, options)
+        self.last_cost = planner.last_cost
+        return ep
+
+    def __repr__(self):
+        return f"CeilingPolicy({self.config})"
+
+
+#: the ceiling's names: ``ceiling`` knows the whole track ahead, ``ceiling-nopreview`` none of it (its future is
+#: another draw of the spectrum); it commands what the env's ``controlled`` elements are
+NAMES = {"ceiling": CeilingConfig(), "ceiling-nopreview": CeilingConfig(preview=0.0)}
+
+
+def from_name(name: str) -> CeilingPolicy:
+    """The ceiling policy of ``name`` (:data:`NAMES`)."""
+    return CeilingPolicy(NAMES[name.lower()])
 
 
 class _UnknownTrack:
@@ -251,15 +287,19 @@ def study_one(variant: str, scenario: str, suite: str = "standard-v1", seed: int
     """One (variant, scenario) of the headroom study: the planner's and skyhook's episode."""
     from ttb_env.benchmark.suites import get_suite
 
+    import gymnasium as gym
+
     sc = {s.name: s for s in get_suite(suite).scenarios}[scenario]
     settings, env_over = VARIANTS[variant]
-    kw = {**sc.make_kwargs(), **env_over}
-    planner = CeilingPlanner(sc.env_id, kw, CeilingConfig(**settings, seed=seed))
-    ref = skyhook_episode(planner.env, sc.seed, sc.options)
-    out = planner.episode(sc.seed, sc.options)
+    env = gym.make(sc.env_id, **{**sc.make_kwargs(), **env_over})
+    ref = skyhook_episode(env, sc.seed, sc.options)
+    planner = CeilingPlanner(env, CeilingConfig(**settings, seed=seed))
+    ep = planner.episode(sc.seed, sc.options)
+    a_w = float(ep.info["a_w"])
     return {"variant": variant, "scenario": scenario, "suite": suite, "env_id": sc.env_id, "env_overrides": env_over,
-            "skyhook_a_w": ref["a_w"], "skyhook_ret": ref["ret"], **out,
-            "gain_pct": 100.0 * (1.0 - out["a_w"] / ref["a_w"])}
+            "skyhook_a_w": ref["a_w"], "skyhook_ret": ref["ret"], "a_w": a_w, "ret": float(ep.ret),
+            "safety_violation": bool(ep.info["safety_violation"]), **planner.last_cost,
+            "gain_pct": 100.0 * (1.0 - a_w / ref["a_w"])}
 
 
 def _main(argv=None):

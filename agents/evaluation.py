@@ -65,17 +65,19 @@ def load_policy(spec: str, env, device: str = "auto", allow_pickle: bool = False
     :class:`~ttb_env.io.NotApplicable`.  ``any_id``: accept a model of another env id whose spaces match
     (the benchmark: a policy trained on one line runs on the others).
     """
-    from agents import baselines
+    from agents import baselines, ceiling
 
     if spec.lower() in baselines.NAMES:
         return baselines.from_name(spec, env)
+    if spec.lower() in ceiling.NAMES:
+        return ceiling.from_name(spec)
     if spec.lower() in PREVIEW_NAMES:  # (agents.preview builds on agents.baselines: named here, not there)
         from agents.preview import PreviewSkyhook
 
         return PreviewSkyhook.from_env(env)
     path = Path(spec)
     if not path.is_file():
-        raise InputError(f"policy = {spec!r} is invalid: a baseline name {list(baselines.NAMES + PREVIEW_NAMES)} "
+        raise InputError(f"policy = {spec!r} is invalid: a baseline name {list(baselines.NAMES + PREVIEW_NAMES + tuple(ceiling.NAMES))} "
                          f"or an existing SB3 model .zip")
     from .sb3 import ALGOS, algo_class
 
@@ -211,6 +213,8 @@ def evaluate(policy, env_id: str, seeds=HELD_OUT_SEEDS, env_kwargs=None, options
     """
     seeds = [int(s) for s in seeds]
     kw = env_kwargs or {}
+    if getattr(policy, "ride_episode", None) is not None:  # a planner (agents.ceiling) rides single envs
+        batch = 1
     if batch > 1 and len(seeds) > 1 and gym.spec(env_id).vector_entry_point is not None:
         out = []
         for i in range(0, len(seeds), batch):

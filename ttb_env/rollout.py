@@ -43,8 +43,12 @@ def rollout(env, policy, seed: int | None, options: dict | None = None, *, deter
     ``deterministic`` is passed to ``policy.predict``.  ``on_step(obs, reward, info)``, if
     given, is called after every ``env.step`` with its observation, reward and ``info`` (e.g.
     to render a frame or to track a signal).  The episode ends when the env terminates or
-    truncates it.
+    truncates it.  A policy with a ``ride_episode(env, seed, options)`` method (a planner that branches from the
+    env's snapshots) rides the episode itself: what it returns is the episode (``on_step`` is not called).
     """
+    ride = getattr(policy, "ride_episode", None)
+    if ride is not None:  # a planner that rides the env itself (agents.ceiling): its episode, by its own loop
+        return ride(env, seed, options)
     obs, info = env.reset(seed=seed, options=options)
     state, start, ret, steps = None, np.array([True]), 0.0, 0
     while True:

@@ -71,6 +71,9 @@ def run_episode(name: str, make_policy, sc: BenchScenario, record: bool = False)
     u = env.unwrapped
     out = {"policy": name, "scenario": sc.name}
     out.update(episode_metrics(ep.info, ep.ret))
+    cost = getattr(policy, "last_cost", None)
+    if cost is not None:  # a planner's (agents.ceiling): env steps, its sub-env steps, wall time [s], settings
+        out["cost"] = cost
     if record:
         t, a = u.recorded_body_acceleration()
         out["t"], out["body_acc"] = t.tolist(), a[:, 0].tolist()

@@ -187,28 +187,37 @@ def set_state(core, state: EnvState, idx) -> None:
 def override_track(core, idx, x_from: float, x_to: float, tables: EpisodeTables, fade: float):
     """Envs ``idx`` (of one episode, as :func:`set_state` leaves them) ride on ``[x_from, x_to]`` [m] the track of
     ``tables`` (another episode's, on the same grid: the same speed and spectrum) instead of their own, faded in
-    over ``fade`` [m] from ``x_from`` (a raised cosine); their own track elsewhere.  What a planner that knows the
-    track only up to ``x_from`` rides.  Returns what :func:`restore_track` needs to undo it."""
+    over ``fade`` [m] from ``x_from``: ``r = r_own + w (r_other - r_own)``, ``w`` a raised cosine from 0 to 1,
+    sampled at the grid's nodes and fitted again by a cubic spline whose value and slope at ``x_from`` are the
+    envs' own (a smooth joint: a step in the profile would hit the stiff wheel-rail contact); their own track
+    elsewhere.  What a planner that knows the track only up to ``x_from`` rides.  Returns what
+    :func:`restore_track` needs to undo it."""
+    from scipy.interpolate import CubicSpline
+
     idx = np.atleast_1d(np.asarray(idx, np.intp))
     core._packed()
     V = core.A._views
     e = int(idx[0])
     if np.any(core.episode_token[idx] != core.episode_token[e]):
         raise ValueError(f"idx = {idx.tolist()!r} is invalid: every env must hold one episode (set_state first)")
+    if not (math.isfinite(fade) and fade > 0.0):
+        raise ValueError(f"fade = {fade!r} is invalid: valid range is (0, inf) [m]")
     m = int(V["irrn"][e])
     xb, alt_xb = V["irrxb"][e, :m + 1], tables.arrays["irrxb"]
     if alt_xb.shape[0] < m + 1 or not np.array_equal(alt_xb[:m + 1], xb):
         raise ValueError("tables are invalid: their grid is not the envs' (valid: an episode of the same speed "
                          "and spectrum)")
-    if not (math.isfinite(fade) and fade > 0.0):
-        raise ValueError(f"fade = {fade!r} is invalid: valid range is (0, inf) [m]")
-    j0 = int(np.clip(np.searchsorted(xb, x_from) - 1, 0, m))
-    j1 = int(np.clip(np.searchsorted(xb, x_to) + 1, j0, m))
+    j0 = int(np.clip(np.searchsorted(xb, x_from, side="right") - 1, 0, m - 1))
+    j1 = int(np.clip(np.searchsorted(xb, x_to) + 1, j0 + 1, m))
     C = V["irrC"]
-    own = C[e, j0:j1].copy()
-    mid = 0.5 * (xb[j0:j1] + xb[j0 + 1:j1 + 1])
-    w = 0.5 - 0.5 * np.cos(np.pi * np.clip((mid - x_from) / fade, 0.0, 1.0))
-    C[idx, j0:j1] = own + w[:, None] * (tables.arrays["irrC"][j0:j1] - own)
+    own, other = C[e, j0:j1].copy(), tables.arrays["irrC"][j0:j1]
+    x = xb[j0:j1 + 1]
+    h = x[-1] - x[-2]
+    ends = lambda c: np.append(c[:, 3], c[-1] @ np.array([h ** 3, h ** 2, h, 1.0]))  # noqa: E731  (node values)
+    w = 0.5 - 0.5 * np.cos(np.pi * np.clip((x - x_from) / fade, 0.0, 1.0))
+    r = ends(own) + w * (ends(other) - ends(own))
+    spline = CubicSpline(x, r, bc_type=((1, own[0, 2]), "not-a-knot"))
+    C[idx, j0:j1] = spline.c.T
     return idx, j0, j1, own
 
 

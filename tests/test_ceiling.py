@@ -1,0 +1,90 @@
+"""The clairvoyant ceiling (agents.ceiling): its candidates ride exactly the real env's future, its preview limit
+hides the track beyond it, skyhook is always among its plans, and it loads by name."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import ttb_env  # noqa: F401
+from agents.baselines import Skyhook
+from agents.ceiling import CeilingConfig, CeilingPlanner
+from agents.evaluation import load_policy
+from ttb_env.rollout import rollout
+
+ID = "ttb_env/Viaduct-v1"
+OPTS = dict(speed=88.0, irregularity="german-low", irregularity_seed=3)
+
+
+@pytest.fixture(scope="module")
+def env():
+    return gym.make(ID)
+
+
+def _start(planner, steps=30):
+    """The planner's env ``steps`` steps into the episode under skyhook: (state, obs, skyhook's estimator)."""
+    env = planner.env
+    obs, _ = env.reset(seed=0, options=OPTS)
+    sky, st = Skyhook.from_env(env), np.zeros((env.Nv, 4))
+    for _ in range(steps):
+        a, st = sky.predict(obs, state=st, episode_start=False)
+        obs, *_ = env.step(a)
+    return env.get_state(records=False), obs, st
+
+
+def _execute(planner, obs, st, plan, n):
+    env, b = planner.env, planner.steps["block"]
+    for k in range(n):
+        a, st = planner.sky.predict(obs, state=st, episode_start=False)
+        obs, _, _, _, info = env.step(np.clip(a + plan[k // b], -1, 1).astype(np.float32))
+    return info
+
+
+@pytest.mark.parametrize("preview", [math.inf, 1e4])
+def test_the_predicted_cost_is_what_the_real_env_then_rides(env, preview):
+    """With the whole track known (or more of it than the horizon reaches), a sequence's predicted cost is the
+    real env's a_w after it ran that sequence, bit for bit: the candidates are the real continuation."""
+    cfg = CeilingConfig(horizon=0.3, block=0.1, replan=0.3, n_samples=3, n_iters=1, n_elite=1, preview=preview)
+    planner = CeilingPlanner(env, cfg)
+    state, obs, st = _start(planner)
+    offs = np.random.default_rng(0).normal(0.0, 0.3, (3, planner.n_blocks, planner.n_act))
+    offs[1] = 0.0  # skyhook
+    cost = planner._rollouts(state, obs, st, offs, planner._track(state, 0, OPTS, 1))
+    for k in range(3):
+        env.unwrapped.set_state(state)
+        assert _execute(planner, obs, st, offs[k], planner.steps["horizon"])["a_w"] == cost[k]
+    assert len(set(cost)) == 3
+
+
+def test_without_preview_the_planner_rides_another_future(env):
+    cfg = CeilingConfig(horizon=0.3, block=0.1, replan=0.3, n_samples=2, n_iters=1, n_elite=1, preview=0.0)
+    planner = CeilingPlanner(env, cfg)
+    state, obs, st = _start(planner)
+    offs = np.zeros((2, planner.n_blocks, planner.n_act))
+    cost = planner._rollouts(state, obs, st, offs, planner._track(state, 0, OPTS, 1))
+    env.unwrapped.set_state(state)
+    real = _execute(planner, obs, st, offs[0], planner.steps["horizon"])["a_w"]
+    assert real != cost[0] and abs(real / cost[0] - 1) < 0.5  # (another track of the same spectrum)
+    assert np.array_equal(planner.vec.core.E.irrC[0], env.unwrapped._core.E.irrC[0])  # (the truth restored)
+
+
+def test_zero_spread_is_skyhook_bit_for_bit(env):
+    """With every sample at the mean (no spread) and that mean zero, the planner rides skyhook's episode."""
+    cfg = CeilingConfig(horizon=0.2, block=0.1, replan=0.2, n_samples=2, n_iters=1, n_elite=1, sigma=1e-300,
+                        sigma_min=0.0)
+    planner = CeilingPlanner(env, cfg)
+    ep = planner.episode(0, OPTS)
+    ref = rollout(env, Skyhook.from_env(env), 0, OPTS)
+    assert ep.info["a_w"] == ref.info["a_w"] and ep.ret == ref.ret and ep.steps == ref.steps
+    assert planner.last_cost["env_steps"] == ref.steps
+    assert planner.last_cost["planner_steps"] == pytest.approx(2 * 20 * math.ceil(ref.steps / 20), rel=0.05)
+
+
+def test_by_name_and_bad_settings(env):
+    pol = load_policy("ceiling-nopreview", env)
+    assert pol.config.preview == 0.0 and math.isinf(load_policy("ceiling", env).config.preview)
+    with pytest.raises(ValueError, match="n_elite"):
+        CeilingConfig(n_samples=4, n_elite=5)
+    with pytest.raises(ValueError, match="block = 0.015 is invalid"):
+        CeilingPlanner(env, CeilingConfig(block=0.015))

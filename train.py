@@ -66,6 +66,8 @@ def parse_hyperparams(items):
 
 
 def build_parser():
+    from agents.baselines import NAMES
+
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--algo", default="ppo", choices=ALGOS,
                    help="ppo_lstm: sb3-contrib's RecurrentPPO (an LSTM policy: memory of the ride so far)")
@@ -107,7 +109,7 @@ def build_parser():
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--residual", metavar="BASE",
                    help="train a residual policy: the env gets BASE's action + SCALE x the agent's (agents.residual; "
-                        "BASE: passive, softest, skyhook, skyhook-onoff, groundhook, hybrid)")
+                        f"BASE: {', '.join(NAMES)})")
     p.add_argument("--residual-scale", type=float, metavar="S",
                    help="bound of the residual correction, in (0, 2] (default 0.5; needs --residual)")
     return p

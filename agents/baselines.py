@@ -12,8 +12,8 @@ from an environment so they know its observation / action layout::
     pi = Skyhook.from_env(env)                      # tuned defaults
     pi = Hybrid.from_env(env, alpha=0.5, c_sky=1e5)
 
-Controllers: :class:`Passive`, :class:`Skyhook`, :class:`Groundhook`, :class:`Hybrid`
-(semi-active damping of the controlled body-carrying elements, plus a constant stiffness
+Controllers: :class:`Passive`, :class:`Skyhook`, :class:`Groundhook`, :class:`Hybrid`,
+:class:`SkyhookADD` (mixed skyhook–ADD, Savaresi & Spelta 2007) (semi-active damping of the controlled body-carrying elements, plus a constant stiffness
 command ``u_k``: the tuned default is ``u_k = -1``, the softest spring ``k_min``, which the
 training scenarios favour; ``u_k = 0`` keeps the nominal spring), and the reference
 :class:`ConstantDamping`.  Tuned gains and results: ``docs/baselines.md``.  :func:`evaluate` runs a controller over a
@@ -41,6 +41,7 @@ position fraction is exactly 0, which is the first observation of every episode.
 from __future__ import annotations
 
 import argparse
+import functools
 import itertools
 import math
 import time
@@ -462,6 +463,78 @@ class Hybrid(_HookBase):
         return np.clip(a * t_sky + (1.0 - a) * t_gnd, lo, hi)
 
 
+class SkyhookADD(_HookBase):
+    """Mixed skyhook–ADD (Savaresi & Spelta, "Mixed Sky-Hook and ADD: approaching the filtering limits of a
+    semi-active suspension", ASME J. Dyn. Sys. Meas. Control 129(4), 2007), one-sensor version.
+
+    With ``v_b`` the estimated body-point velocity [m/s], ``a_b = a_z + arm L theta''`` the observed
+    body-point acceleration [m/s²] and ``v_rel`` the stroke rate [m/s], each element follows
+
+    * skyhook (SH) where ``a_b² − alpha² v_b² <= 0``: the damper can oppose the body's velocity when
+      ``v_b v_rel > 0``;
+    * the acceleration-driven damper (ADD) elsewhere: the damper can oppose the body's acceleration
+      when ``a_b v_rel > 0``;
+
+    with ``alpha = 2 pi f_cross`` [rad/s]: SH below the crossover frequency ``f_cross`` [Hz] (near the
+    body's resonance), ADD above it.  Both conditions keep their products' signs in the env's convention
+    (everything positive downwards, ``v_rel`` positive in compression, the body pushed with ``−c v_rel``).
+
+    * ``variant="onoff"`` (the paper's law): ``c = c_on`` (command ``u_on``) where the active law's
+      condition holds, else ``c_off`` (``u_off``);
+    * ``variant="continuous"`` (this module's extension): the target body force is skyhook's
+      ``c_sky v_b`` in the SH regime and ``(c_sky / alpha) a_b`` in the ADD regime (equal magnitudes on the
+      crossover, ``|a_b| = alpha |v_b|``); ``c = clip(target / v_rel, c_min, c_max)`` where
+      ``target v_rel > 0``, else ``c_min``.  Where every element is in the SH regime it is
+      :class:`Skyhook`'s continuous law with the same ``c_sky``.
+
+    Gains: ``f_cross`` [Hz], ``c_sky`` [N s/m] (continuous), ``u_on``, ``u_off`` [-] (on/off), ``f_c`` [Hz],
+    ``u_k`` [-].  Tuned defaults (training scenarios of ``ttb_env/Line-v1``, docs/baselines.md): see
+    the constructor's keywords.
+    """
+
+    def __init__(self, observation_space, action_space, layout, *, variant="continuous", f_cross=1.5, c_sky=7.0e4,
+                 u_on=-0.9, u_off=-1.0, f_c=0.05, u_k=-1.0, auto_reset=True):
+        super().__init__(observation_space, action_space, layout, variant=variant, f_c=f_c, u_k=u_k,
+                         auto_reset=auto_reset)
+        if not (math.isfinite(f_cross) and f_cross > 0):
+            raise ValueError(f"f_cross = {f_cross!r} is invalid: valid range is (0, inf) [Hz]")
+        if not (math.isfinite(c_sky) and c_sky >= 0):
+            raise ValueError(f"c_sky = {c_sky!r} is invalid: valid range is [0, inf) [N s/m]")
+        for name, u in (("u_on", u_on), ("u_off", u_off)):
+            if not -1.0 <= u <= 1.0:
+                raise ValueError(f"{name} = {u!r} is invalid: valid range is [-1, 1]")
+        self.f_cross, self.c_sky, self.u_on, self.u_off = float(f_cross), float(c_sky), float(u_on), float(u_off)
+        self.alpha = 2.0 * math.pi * self.f_cross
+
+    def params(self):
+        g = {"c_sky": self.c_sky} if self.variant == "continuous" else {"u_on": self.u_on, "u_off": self.u_off}
+        return {**super().params(), "f_cross": self.f_cross, **g}
+
+    def body_acceleration(self, obs):
+        """The observed body-point acceleration above each element, ``a_z + arm L theta''`` [m/s²],
+        shape (n_envs, Nv, n_ctrl)."""
+        iz, ip = self._idx[0], self._idx[1]
+        sc = self.layout.obs
+        return (obs[:, iz] * sc.a_scale)[:, :, None] + self.layout.arm * (obs[:, ip] * sc.a_scale)[:, :, None]
+
+    def regime(self, a_b, v_b):
+        """True where skyhook acts (``a_b² − alpha² v_b² <= 0``), False where ADD does."""
+        return a_b * a_b - self.alpha * self.alpha * v_b * v_b <= 0.0
+
+    def _damping(self, obs, st, fresh):
+        v_b, v_rel = self._estimate(obs, st, fresh)
+        a_b = self.body_acceleration(obs)
+        sh = self.regime(a_b, v_b)
+        lo, hi = self._bounds()
+        if self.variant == "onoff":
+            on = np.where(sh, v_b * v_rel > 0.0, a_b * v_rel > 0.0)
+            m_on, m_off = command_to_multiple([self.u_on, self.u_off], lo, hi)
+            return np.where(on, m_on, m_off)
+        target = np.where(sh, v_b, a_b / self.alpha)              # [m/s]: times c_sky, the target force
+        term, _ = self._sky(target, v_rel, self.c_sky)
+        return np.clip(term, lo, hi)
+
+
 class ConstantDamping(BaselinePolicy):
     """Reference: a constant damping command ``u_c`` (and stiffness command ``u_k``) on every controlled element."""
 
@@ -480,7 +553,7 @@ class ConstantDamping(BaselinePolicy):
 
 
 CONTROLLERS = {"passive": Passive, "skyhook": Skyhook, "groundhook": Groundhook, "hybrid": Hybrid,
-               "constant": ConstantDamping}
+               "sh-add": SkyhookADD, "constant": ConstantDamping}
 
 
 # --------------------------------------------------------------------------- evaluation and tuning
@@ -520,21 +593,28 @@ def run_episode(env, policy, seed, speed=None):
     return ep.ret, dict(ep.info, max_stroke=s_max[0] * env.unwrapped.config["stroke_limit"])
 
 
-#: the baselines by name (``evaluate.py``, ``ttb bench``, ``train.py --residual``): ``softest`` holds every
-#: controlled element that carries the body at its softest bound (u_k = u_c = -1)
-NAMES = ("passive", "softest", "skyhook", "skyhook-onoff", "groundhook", "hybrid")
+#: The baselines by name, the one table that ``evaluate.py``, ``ttb bench --policy``
+#: (:func:`agents.evaluation.load_policy`), ``train.py --residual`` and :mod:`agents.residual` read: name ->
+#: ``factory(env)``, the controller with its default (tuned) gains.  ``softest`` holds every controlled element
+#: that carries the body at its softest bound (u_k = u_c = -1).  A law defined in another module is added as a
+#: function that imports it when called (that module may import this one).
+BASELINES = {
+    "passive": Passive.from_env,
+    "softest": functools.partial(ConstantDamping.from_env, u_c=-1.0, u_k=-1.0),
+    "skyhook": Skyhook.from_env,
+    "skyhook-onoff": functools.partial(Skyhook.from_env, variant="onoff"),
+    "groundhook": Groundhook.from_env,
+    "hybrid": Hybrid.from_env,
+    "sh-add": SkyhookADD.from_env,
+}
+#: the names of :data:`BASELINES`
+NAMES = tuple(BASELINES)
 
 
 def from_name(name: str, env):
     """The baseline ``name`` (one of :data:`NAMES`, any case) for ``env``, with its default (tuned) gains; an
     unknown name raises ``KeyError``."""
-    low = name.lower()
-    if low == "softest":
-        return ConstantDamping.from_env(env, u_c=-1.0, u_k=-1.0)
-    if low == "skyhook-onoff":
-        return Skyhook.from_env(env, variant="onoff")
-    cls = {"passive": Passive, "skyhook": Skyhook, "groundhook": Groundhook, "hybrid": Hybrid}[low]
-    return cls.from_env(env)
+    return BASELINES[name.lower()](env)
 
 
 def evaluate(policy_or_cls, env_id="ttb_env/TrainTrackBridge-v0", scenarios=None, env_kwargs=None, env=None,
@@ -669,6 +749,7 @@ REFERENCE_SET = [
     ("skyhook-uk0", Skyhook, {"c_sky": 1.0e5, "u_k": 0.0}),
     ("groundhook", Groundhook, {}),
     ("hybrid", Hybrid, {}),
+    ("sh-add", SkyhookADD, {}),
 ]
 
 

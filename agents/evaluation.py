@@ -46,7 +46,7 @@ class NormalizedPolicy:
 
 
 def load_policy(spec: str, env, device: str = "auto", allow_pickle: bool = False, any_id: bool = False):
-    """A baseline by name (``passive``, ``softest``, ``skyhook``, ``skyhook-onoff``, ``groundhook``, ``hybrid``)
+    """A baseline by name (:data:`agents.baselines.NAMES`: ``passive``, ``softest``, ``skyhook``, ``sh-add``, ...)
     or an SB3 ``.zip``.  ``softest`` holds every controlled element at its softest bound (u_k = u_c = -1),
     the constant setting any controller must beat.
 

@@ -11,7 +11,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import ttb_env  # noqa: E402,F401
 from agents import baselines as bl  # noqa: E402
-from agents.baselines import ConstantDamping, Groundhook, Hybrid, Layout, Passive, Skyhook  # noqa: E402
+from agents.baselines import ConstantDamping, Groundhook, Hybrid, Layout, Passive, Skyhook, SkyhookADD  # noqa: E402
 
 ENV_ID = "ttb_env/TrainTrackBridge-v0"
 
@@ -160,7 +160,7 @@ def test_groundhook_signs(env):
 
 def test_shapes_single_and_batch(env):
     n = env.action_space.shape[0]
-    for cls in (Passive, Skyhook, Groundhook, Hybrid, ConstantDamping):
+    for cls in (Passive, Skyhook, Groundhook, Hybrid, SkyhookADD, ConstantDamping):
         pi = cls.from_env(env)
         a, s = pi.predict(synthetic(env))
         assert a.shape == (n,) and a.dtype == np.float32
@@ -238,7 +238,143 @@ def test_hybrid_limits(env):
         assert not np.allclose(sky, gnd)
 
 
-@pytest.mark.parametrize("cls", [Passive, Skyhook, Groundhook, Hybrid])
+def at_rest_after(env, az, ap=0.0, v_z=0.0, v_p=0.0):
+    """Estimator state (1 env) whose next update with observed accelerations ``az``, ``ap`` [m/s²] (and
+    ``f_c = 0``) gives the velocities ``v_z``, ``v_p`` [m/s]: the previous accelerations equal the observed ones."""
+    dt = Layout.from_env(env).dt
+    st = moving_state(env, v_z - dt * az, v_p - dt * ap)
+    st[:, :, 2], st[:, :, 3] = az, ap
+    return st
+
+
+def read_back(env, a):
+    """An acceleration [m/s²] as the controllers read it from the float32 observation."""
+    sc = Layout.from_env(env).obs.a_scale
+    return float(np.float32(a / sc)) * sc
+
+
+def test_sh_add_onoff_switching(env):
+    """Savaresi & Spelta's one-sensor law: skyhook's sign test below the crossover (a_b² <= alpha² v_b²), the
+    ADD's (a_b v_rel > 0) above it; alpha = 2 pi f_cross."""
+    f = 1.0
+    alpha = 2 * np.pi * f
+    pi = SkyhookADD.from_env(env, variant="onoff", f_cross=f, u_on=1.0, u_off=-1.0, f_c=0.0, u_k=0.0)
+
+    def u(az, rate, v_z, ap=0.0, v_p=0.0):
+        a, _ = pi.predict(synthetic(env, az=az, ap=ap, rate=rate), state=at_rest_after(env, az, ap, v_z, v_p),
+                          episode_start=[False])
+        return u_c(env, a)
+
+    v = 0.1
+    # SH regime (|a_b| = 0.9 alpha |v_b|): the velocity's sign decides, whatever the acceleration's
+    for az in (0.9 * alpha * v, -0.9 * alpha * v):
+        np.testing.assert_array_equal(u(az, 0.05, v), 1.0)       # body down, compressing: on
+        np.testing.assert_array_equal(u(az, -0.05, v), -1.0)     # body down, extending: off
+        np.testing.assert_array_equal(u(az, -0.05, -v), 1.0)     # body up, extending: on
+    # ADD regime (|a_b| = 1.1 alpha |v_b|): the acceleration's sign decides, against the velocity's
+    np.testing.assert_array_equal(u(-1.1 * alpha * v, 0.05, v), -1.0)   # skyhook would be on
+    np.testing.assert_array_equal(u(-1.1 * alpha * v, -0.05, v), 1.0)   # skyhook would be off
+    np.testing.assert_array_equal(u(1.1 * alpha * v, 0.05, v), 1.0)
+    # body at rest: any acceleration is above the crossover
+    np.testing.assert_array_equal(u(0.3, 0.05, 0.0), 1.0)
+    np.testing.assert_array_equal(u(0.3, -0.05, 0.0), -1.0)
+    # the body-point acceleration a_z + arm L theta'': nose-down pitch acceleration, body at rest, every element
+    # compressing: the front point accelerates down (on), the rear one up (off)
+    np.testing.assert_array_equal(u(0.0, 0.05, 0.0, ap=0.5).reshape(2, 2), [[1.0, -1.0], [1.0, -1.0]])
+    # the crossover itself belongs to skyhook: a_b² - alpha² v_b² <= 0
+    assert pi.regime(np.array(alpha), np.array(1.0)) and pi.regime(np.array(-alpha), np.array(1.0))
+    assert not pi.regime(np.array(np.nextafter(alpha, 10.0)), np.array(1.0))
+    assert pi.regime(np.array(0.0), np.array(0.0))
+
+
+def test_sh_add_continuous(env):
+    """Continuous variant: skyhook's c_sky v_b / v_rel below the crossover, (c_sky / alpha) a_b / v_rel above it,
+    clipped to [c_min, c_max]; c_min where the target force has the wrong sign."""
+    lay = Layout.from_env(env)
+    lo, hi = lay.c_range
+    c0 = lay.c0[0]
+    f, c_sky = 1.0, 1e5
+    alpha = 2 * np.pi * f
+    pi = SkyhookADD.from_env(env, variant="continuous", f_cross=f, c_sky=c_sky, f_c=0.0, u_k=0.0)
+
+    def u(az, rate, v_z):
+        a, _ = pi.predict(synthetic(env, az=az, rate=rate), state=at_rest_after(env, az, v_z=v_z),
+                          episode_start=[False])
+        return u_c(env, a)
+
+    # SH regime: c = c_sky v_b / v_rel = 1e5 * 0.02 / 0.05 = c0 -> u = 0
+    np.testing.assert_allclose(u(0.05, 0.05, 0.02), 0.0, atol=1e-6)
+    # ADD regime: c = (c_sky / alpha) a_b / v_rel
+    az, rate, v_z = 0.4 * alpha * 0.05 * c0 / c_sky, 0.05, 0.001
+    a_b = read_back(env, az)
+    assert a_b ** 2 > (alpha * v_z) ** 2
+    np.testing.assert_allclose(u(az, rate, v_z), bl.multiple_to_command(c_sky / alpha * a_b / rate / c0, lo, hi),
+                               atol=1e-6)
+    np.testing.assert_array_equal(u(az, -rate, v_z), -1.0)         # wrong sign: c_min
+    np.testing.assert_array_equal(u(50 * az, rate, v_z), 1.0)      # clipped at c_max
+
+
+def test_sh_add_limits(env):
+    """Far above every observed frequency (f_cross -> inf) the law is skyhook, on/off and continuous alike."""
+    rng = np.random.default_rng(1)
+    obs = synthetic(env, n_envs=16)
+    lay = Layout.from_env(env)
+    iz, ip, _, irate, _ = lay.obs_index()
+    obs[:, irate.ravel()] = rng.normal(0, 0.5, (16, irate.size))
+    obs[:, iz] = rng.normal(0, 1.0, (16, iz.size))
+    st = rng.normal(0, 0.05, (16, lay.Nv, 4))
+    start = np.zeros(16, bool)
+    for g in (dict(variant="onoff", u_on=0.5, u_off=-0.8), dict(variant="continuous", c_sky=8e4)):
+        sky, _ = Skyhook.from_env(env, **g).predict(obs, state=st, episode_start=start)
+        mixed, _ = SkyhookADD.from_env(env, f_cross=1e9, **g).predict(obs, state=st, episode_start=start)
+        np.testing.assert_array_equal(mixed, sky)
+        low, _ = SkyhookADD.from_env(env, f_cross=0.5, **g).predict(obs, state=st, episode_start=start)
+        assert not np.array_equal(low, sky)
+    with pytest.raises(ValueError, match=r"f_cross = 0\.0 is invalid: valid range is \(0, inf\)"):
+        SkyhookADD.from_env(env, f_cross=0.0)
+    with pytest.raises(ValueError, match="u_on = 2"):
+        SkyhookADD.from_env(env, variant="onoff", u_on=2)
+
+
+@pytest.mark.parametrize("variant", ["onoff", "continuous"])
+def test_sh_add_batch_matches_single(env, variant):
+    """A batch of observations gives each row's single-observation action and estimator state."""
+    rng = np.random.default_rng(2)
+    lay = Layout.from_env(env)
+    iz, ip, _, irate, _ = lay.obs_index()
+    obs = synthetic(env, n_envs=5)
+    obs[:, irate.ravel()] = rng.normal(0, 0.5, (5, irate.size))
+    obs[:, iz], obs[:, ip] = rng.normal(0, 1.0, (5, iz.size)), rng.normal(0, 1.0, (5, ip.size))
+    st = rng.normal(0, 0.05, (5, lay.Nv, 4))
+    pi = SkyhookADD.from_env(env, variant=variant, f_cross=1.0)
+    batch, st_b = pi.predict(obs, state=st, episode_start=np.zeros(5, bool))
+    for i in range(5):
+        one, st_1 = pi.predict(obs[i], state=st[i], episode_start=[False])
+        np.testing.assert_array_equal(one, batch[i])
+        np.testing.assert_array_equal(st_1, st_b[i])
+    assert len({tuple(r) for r in batch}) > 1
+
+
+def test_baselines_by_name(env):
+    """Every name of the one table loads, any case, wherever the baselines load (load_policy, the residual's
+    bases); sh-add is the tuned mixed skyhook-ADD."""
+    from agents.evaluation import load_policy
+    from agents.residual import BASES, check_base
+
+    assert set(BASES) == set(bl.NAMES) == set(bl.BASELINES)
+    n = env.action_space.shape[0]
+    for name in bl.NAMES:
+        pi = load_policy(name.upper(), env)
+        a, _ = pi.predict(synthetic(env))
+        assert a.shape == (n,), name
+        assert check_base(name.upper()) == name
+    pi = load_policy("sh-add", env)
+    assert type(pi) is SkyhookADD and pi.params() == SkyhookADD.from_env(env).params()
+    with pytest.raises(KeyError):
+        bl.from_name("sh_add", env)
+
+
+@pytest.mark.parametrize("cls", [Passive, Skyhook, Groundhook, Hybrid, SkyhookADD])
 def test_real_episode(env, cls):
     pi = cls.from_env(env)
     obs, _ = env.reset(seed=7)

@@ -46,6 +46,9 @@ from ttb_env.io import InputError
 
 PRESETS = {"default": 1.0, "long": 5.0, "smoke": None}
 PROG = "train.py"
+#: the baselines of the final table, in its order (names of :data:`agents.baselines.NAMES`); ``softest`` is
+#: taken from the oracle's grid when it is a point of it
+FINAL_BASELINES = ("passive", "softest", "skyhook", "hybrid", "sh-add")
 
 
 def parse_hyperparams(items):
@@ -516,7 +519,7 @@ def final_comparison(model, vecnorm, a, env_kwargs, out: Path, train_time: float
         half = (len(seeds) + 1) // 2
         tasks.update({("oracle", 0): ("oracle", grid, seeds[:half]), ("oracle", 1): ("oracle", grid, seeds[half:])})
     softest_on_grid = grid is not None and (-1.0, -1.0) in grid.points
-    names = ["passive"] + ([] if softest_on_grid else ["softest"]) + ["skyhook", "hybrid"]
+    names = [n for n in FINAL_BASELINES if not (n == "softest" and softest_on_grid)]
     if a.residual is not None and a.residual not in names + ["softest"]:
         names.append(a.residual)
     tasks.update({n: ("policy", n, seeds) for n in names})
@@ -543,7 +546,7 @@ def final_comparison(model, vecnorm, a, env_kwargs, out: Path, train_time: float
                                              for part in parts for r in part[1][(-1.0, -1.0)]]
     if "softest" in got:
         results["softest (constant)"] = got.pop("softest")
-    results.update(skyhook=got["skyhook"], hybrid=got["hybrid"])
+    results.update({n: got[n] for n in FINAL_BASELINES if n not in ("passive", "softest")})
     if oracle is not None:  # chosen per episode after it: no causal constant setting beats it
         results["best constant (oracle, u_k = -1 x 7 u_c)" if a.oracle_grid == "soft"
                 else f"best constant (oracle, {grid.label} grid)"] = oracle

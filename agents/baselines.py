@@ -13,11 +13,11 @@ from an environment so they know its observation / action layout::
     pi = Hybrid.from_env(env, alpha=0.5, c_sky=1e5)
 
 Controllers: :class:`Passive`, :class:`Skyhook`, :class:`Groundhook`, :class:`Hybrid`,
-:class:`SkyhookADD` (mixed skyhook–ADD, Savaresi & Spelta 2007) (semi-active damping of the controlled body-carrying elements, plus a constant stiffness
-command ``u_k``: the tuned default is ``u_k = -1``, the softest spring ``k_min``, which the
-training scenarios favour; ``u_k = 0`` keeps the nominal spring), and the reference
-:class:`ConstantDamping`.  Tuned gains and results: ``docs/baselines.md``.  :func:`evaluate` runs a controller over a
-list of scenarios, :func:`tune` grid-searches its gains on training scenarios
+:class:`SkyhookADD` (mixed skyhook–ADD, Savaresi & Spelta 2007) (semi-active damping of the controlled
+body-carrying elements, plus a constant stiffness command ``u_k``: the tuned default is ``u_k = -1``, the
+softest spring ``k_min``, which the training scenarios favour; ``u_k = 0`` keeps the nominal spring), and the
+reference :class:`ConstantDamping`.  Tuned gains and results: ``docs/baselines.md``.  :func:`evaluate` runs a
+controller over a list of scenarios, :func:`tune` grid-searches its gains on training scenarios
 (``python -m agents.baselines tune``).
 
 Sign convention (the env's): displacements and velocities positive **downwards**; an

@@ -44,9 +44,10 @@ def test_train_save_load_resume_evaluate(tmp_path, algo):
     res = json.loads((out / "evaluation.json").read_text())
     oracle = "best constant (oracle, u_k = -1 x 7 u_c)"
     if algo == "td3":  # no oracle: softest is a row of its own, once
-        assert set(res) == {"passive", "softest (constant)", "skyhook", "hybrid", f"{algo} (trained)"}
+        assert set(res) == {"passive", "softest (constant)", "skyhook", "hybrid", "sh-add", f"{algo} (trained)"}
     else:
-        assert set(res) == {"passive", "softest (constant)", "skyhook", "hybrid", oracle, f"{algo} (trained)"}
+        assert set(res) == {"passive", "softest (constant)", "skyhook", "hybrid", "sh-add", oracle,
+                            f"{algo} (trained)"}
         # softest (-1, -1) is on the oracle's grid: chosen after the episode, the oracle is never worse
         assert all(o["a_w"] <= s["a_w"] * (1 + 1e-12) for o, s in zip(res[oracle], res["softest (constant)"]))
     # resume to a larger budget: continues from the checkpoint, does not restart

@@ -488,12 +488,13 @@ class SkyhookADD(_HookBase):
       :class:`Skyhook`'s continuous law with the same ``c_sky``.
 
     Gains: ``f_cross`` [Hz], ``c_sky`` [N s/m] (continuous), ``u_on``, ``u_off`` [-] (on/off), ``f_c`` [Hz],
-    ``u_k`` [-].  Tuned defaults (training scenarios of ``ttb_env/Line-v1``, docs/baselines.md): see
-    the constructor's keywords.
+    ``u_k`` [-].  Tuned defaults (training scenarios of ``ttb_env/Line-v1``, by mean return as skyhook's;
+    docs/baselines.md): continuous, ``f_cross = 1`` Hz, ``c_sky = 7e4`` (skyhook's), ``f_c = 0.05``, ``u_k = -1``;
+    on/off ``u_on = 0``, ``u_off = -1``.
     """
 
-    def __init__(self, observation_space, action_space, layout, *, variant="continuous", f_cross=1.5, c_sky=7.0e4,
-                 u_on=-0.9, u_off=-1.0, f_c=0.05, u_k=-1.0, auto_reset=True):
+    def __init__(self, observation_space, action_space, layout, *, variant="continuous", f_cross=1.0, c_sky=7.0e4,
+                 u_on=0.0, u_off=-1.0, f_c=0.05, u_k=-1.0, auto_reset=True):
         super().__init__(observation_space, action_space, layout, variant=variant, f_c=f_c, u_k=u_k,
                          auto_reset=auto_reset)
         if not (math.isfinite(f_cross) and f_cross > 0):
@@ -700,6 +701,13 @@ GRIDS = {
                                            "f_c": [0.05], "u_k": [0.0, -1.0]}),
     "hybrid-continuous": (Hybrid, {"variant": ["continuous"], "alpha": [0.5, 0.75, 0.9], "c_sky": [7e4],
                                    "c_gnd": [1e4, 3e4], "f_c": [0.05], "u_k": [-1.0]}),
+    # mixed skyhook-ADD, tuned on ttb_env/Line-v1 (``tune sh-add-continuous sh-add-onoff --env ttb_env/Line-v1``)
+    "sh-add-continuous": (SkyhookADD, {"variant": ["continuous"], "f_cross": [0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 5.0],
+                                       "c_sky": [7e4], "f_c": [0.05], "u_k": [-1.0]}),
+    "sh-add-continuous-2": (SkyhookADD, {"variant": ["continuous"], "f_cross": [1.0], "c_sky": [5e4, 1e5],
+                                         "f_c": [0.05], "u_k": [-1.0]}),
+    "sh-add-onoff": (SkyhookADD, {"variant": ["onoff"], "f_cross": [1.0, 2.0], "u_on": [-0.75, 0.0, 1.0],
+                                  "u_off": [-1.0], "f_c": [0.05], "u_k": [-1.0]}),
 }
 
 

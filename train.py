@@ -480,9 +480,7 @@ def validation_baselines(a, env_kwargs, out: Path) -> None:
     from ttb_env.io import atomic_write_text
 
     env = gym.make(a.env, **env_kwargs)
-    refs = {"passive": baselines.Passive.from_env(env),
-            "softest": baselines.ConstantDamping.from_env(env, u_c=-1.0, u_k=-1.0),
-            "skyhook": baselines.Skyhook.from_env(env)}
+    refs = {name: baselines.from_name(name, env) for name in ("passive", "softest", "skyhook")}
     table = {}
     for name, pol in refs.items():
         s = summarize(evaluate(pol, a.env, VALIDATION_SEEDS, env_kwargs))

@@ -701,7 +701,8 @@ GRIDS = {
                                            "f_c": [0.05], "u_k": [0.0, -1.0]}),
     "hybrid-continuous": (Hybrid, {"variant": ["continuous"], "alpha": [0.5, 0.75, 0.9], "c_sky": [7e4],
                                    "c_gnd": [1e4, 3e4], "f_c": [0.05], "u_k": [-1.0]}),
-    # mixed skyhook-ADD, tuned on ttb_env/Line-v1 (``tune sh-add-continuous sh-add-onoff --env ttb_env/Line-v1``)
+    # mixed skyhook-ADD, tuned on ttb_env/Line-v1 (``tune sh-add-continuous sh-add-continuous-2 sh-add-onoff
+    # --env ttb_env/Line-v1``)
     "sh-add-continuous": (SkyhookADD, {"variant": ["continuous"], "f_cross": [0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 5.0],
                                        "c_sky": [7e4], "f_c": [0.05], "u_k": [-1.0]}),
     "sh-add-continuous-2": (SkyhookADD, {"variant": ["continuous"], "f_cross": [1.0], "c_sky": [5e4, 1e5],

@@ -47,6 +47,9 @@ from ttb_env.io import InputError, check_output_folder
 
 PRESETS = {"default": 1.0, "long": 5.0, "smoke": None}
 PROG = "train.py"
+#: the baselines of the final table, in its order (names of :data:`agents.baselines.NAMES`); ``softest`` is
+#: taken from the oracle's grid when it is a point of it
+FINAL_BASELINES = ("passive", "softest", "skyhook", "hybrid", "sh-add")
 
 
 def parse_hyperparams(items):
@@ -67,6 +70,8 @@ def parse_hyperparams(items):
 
 
 def build_parser():
+    from agents.baselines import NAMES
+
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--algo", default="ppo", choices=ALGOS,
                    help="ppo_lstm: sb3-contrib's RecurrentPPO (an LSTM policy: memory of the ride so far)")
@@ -108,7 +113,7 @@ def build_parser():
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--residual", metavar="BASE",
                    help="train a residual policy: the env gets BASE's action + SCALE x the agent's (agents.residual; "
-                        "BASE: passive, softest, skyhook, skyhook-onoff, groundhook, hybrid)")
+                        f"BASE: {', '.join(NAMES)})")
     p.add_argument("--residual-scale", type=float, metavar="S",
                    help="bound of the residual correction, in (0, 2] (default 0.5; needs --residual)")
     return p
@@ -520,9 +525,7 @@ def validation_baselines(a, env_kwargs, out: Path) -> None:
     from ttb_env.io import atomic_write_text
 
     env = gym.make(a.env, **env_kwargs)
-    refs = {"passive": baselines.Passive.from_env(env),
-            "softest": baselines.ConstantDamping.from_env(env, u_c=-1.0, u_k=-1.0),
-            "skyhook": baselines.Skyhook.from_env(env)}
+    refs = {name: baselines.from_name(name, env) for name in ("passive", "softest", "skyhook")}
     table = {}
     for name, pol in refs.items():
         s = summarize(evaluate(pol, a.env, VALIDATION_SEEDS, env_kwargs))
@@ -560,7 +563,7 @@ def final_comparison(model, vecnorm, a, env_kwargs, out: Path, train_time: float
         half = (len(seeds) + 1) // 2
         tasks.update({("oracle", 0): ("oracle", grid, seeds[:half]), ("oracle", 1): ("oracle", grid, seeds[half:])})
     softest_on_grid = grid is not None and (-1.0, -1.0) in grid.points
-    names = ["passive"] + ([] if softest_on_grid else ["softest"]) + ["skyhook", "hybrid"]
+    names = [n for n in FINAL_BASELINES if not (n == "softest" and softest_on_grid)]
     if a.residual is not None and a.residual not in names + ["softest"]:
         names.append(a.residual)
     tasks.update({n: ("policy", n, seeds) for n in names})
@@ -587,7 +590,7 @@ def final_comparison(model, vecnorm, a, env_kwargs, out: Path, train_time: float
                                              for part in parts for r in part[1][(-1.0, -1.0)]]
     if "softest" in got:
         results["softest (constant)"] = got.pop("softest")
-    results.update(skyhook=got["skyhook"], hybrid=got["hybrid"])
+    results.update({n: got[n] for n in FINAL_BASELINES if n not in ("passive", "softest")})
     if oracle is not None:  # chosen per episode after it: no causal constant setting beats it
         results["best constant (oracle, u_k = -1 x 7 u_c)" if a.oracle_grid == "soft"
                 else f"best constant (oracle, {grid.label} grid)"] = oracle

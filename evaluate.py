@@ -24,10 +24,10 @@ PROG = "evaluate.py"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from agents.baselines import NAMES
+    from agents.evaluation import policies_by_name
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("policies", nargs="+", help=f"baseline names ({', '.join(NAMES)}) or SB3 model .zip files "
+    p.add_argument("policies", nargs="+", help=f"policy names ({', '.join(policies_by_name())}) or SB3 model .zip files "
                                                 "(trusted files only: SB3 model files hold cloudpickled objects)")
     p.add_argument("--env", default=DEFAULT_ENV_ID)
     p.add_argument("--env-kwargs", nargs="*", help="env keywords as JSON or key=value pairs")

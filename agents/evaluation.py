@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import json
 import math
 from pathlib import Path
@@ -45,13 +47,31 @@ class NormalizedPolicy:
         return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
 
 
-#: the laws over the surveyed track by name (the v2 ids; :mod:`agents.preview`)
-PREVIEW_NAMES = ("preview-sh",)
+def _preview_sh(env):
+    from agents.preview import PreviewSkyhook  # (agents.preview builds on agents.baselines: named here)
+
+    return PreviewSkyhook.from_env(env)
+
+
+def policies_by_name() -> dict:
+    """Every policy that loads by name: ``{name: factory(env)}``: the baselines (:data:`agents.baselines.BASELINES`),
+    the law over the surveyed track (``preview-sh``, the v2 ids; :mod:`agents.preview`) and the clairvoyant
+    ceiling (:data:`agents.ceiling.NAMES`)."""
+    from agents import baselines, ceiling
+
+    return {**baselines.BASELINES, "preview-sh": _preview_sh,
+            **{n: functools.partial(_ceiling, n) for n in ceiling.NAMES}}
+
+
+def _ceiling(name, env):
+    from agents import ceiling
+
+    return ceiling.from_name(name)
 
 
 def load_policy(spec: str, env, device: str = "auto", allow_pickle: bool = False, any_id: bool = False):
-    """A baseline by name (:data:`agents.baselines.NAMES`: ``passive``, ``softest``, ``skyhook``, ``sh-add``, ...)
-    or an SB3 ``.zip``.  ``softest`` holds every controlled element at its softest bound (u_k = u_c = -1),
+    """A policy by name (:func:`policies_by_name`: ``passive``, ``softest``, ``skyhook``, ``sh-add``, ``preview-sh``,
+    ``ceiling``, ...) or an SB3 ``.zip``.  ``softest`` holds every controlled element at its softest bound (u_k = u_c = -1),
     the constant setting any controller must beat.
 
     For a model, its normalisation statistics next to it are loaded too: ``vecnormalize.json``
@@ -65,20 +85,12 @@ def load_policy(spec: str, env, device: str = "auto", allow_pickle: bool = False
     :class:`~ttb_env.io.NotApplicable`.  ``any_id``: accept a model of another env id whose spaces match
     (the benchmark: a policy trained on one line runs on the others).
     """
-    from agents import baselines, ceiling
-
-    if spec.lower() in baselines.NAMES:
-        return baselines.from_name(spec, env)
-    if spec.lower() in ceiling.NAMES:
-        return ceiling.from_name(spec)
-    if spec.lower() in PREVIEW_NAMES:  # (agents.preview builds on agents.baselines: named here, not there)
-        from agents.preview import PreviewSkyhook
-
-        return PreviewSkyhook.from_env(env)
+    named = policies_by_name()
+    if spec.lower() in named:
+        return named[spec.lower()](env)
     path = Path(spec)
     if not path.is_file():
-        raise InputError(f"policy = {spec!r} is invalid: a baseline name {list(baselines.NAMES + PREVIEW_NAMES + tuple(ceiling.NAMES))} "
-                         f"or an existing SB3 model .zip")
+        raise InputError(f"policy = {spec!r} is invalid: a name {list(named)} or an existing SB3 model .zip")
     from .sb3 import ALGOS, algo_class
 
     run = _find_run_json(path)

@@ -24,8 +24,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="suite: standard-v1 (the default: lines, the v1 ids, the best-constant oracle), smoke, "
                         "standard (= standard-v0), lines, or an id such as lines-v0 (default %(default)s)")
     b.add_argument("--policy", action="append", required=True,
-                   help="a baseline name of the loader (the default's: agents.baselines.NAMES, e.g. passive, softest, "
-                        "skyhook, sh-add) or an SB3 model .zip; repeat for several")
+                   help="a policy name of the loader (the default's: agents.evaluation.policies_by_name(), e.g. passive, softest, "
+                        "skyhook, sh-add, ceiling) or an SB3 model .zip; repeat for several")
     b.add_argument("--out", default="results", help="output folder (default %(default)s)")
     b.add_argument("--backend", choices=["joblib", "dask"], default="joblib")
     b.add_argument("--address", help="Dask scheduler address (backend dask; default: a local cluster)")

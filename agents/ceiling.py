@@ -41,17 +41,20 @@ FADE = 10.0
 class CeilingConfig:
     """The planner's settings (SI units).
 
-    horizon [s], block [s] (offsets held), replan [s] (executed of each plan), n_samples, n_iters, n_elite,
+    horizon [s] (planned), tail [s] (skyhook alone after the horizon, in the cost: a plan must not leave the cars
+    in a state that skyhook then pays for), block [s] (offsets held), replan [s] (executed of each plan),
+    n_samples, n_iters, n_elite,
     sigma (initial standard deviation of the offsets [command units]), sigma_min (its floor), preview [m] of true
     track known ahead of the front axle (``inf``: all of it), seed (the planner's own random numbers)."""
 
     horizon: float = 1.0
+    tail: float = 0.5
     block: float = 0.1
     replan: float = 0.2
     n_samples: int = 16
     n_iters: int = 2
     n_elite: int = 4
-    sigma: float = 0.5
+    sigma: float = 0.3
     sigma_min: float = 0.05
     preview: float = math.inf
     seed: int = 0
@@ -61,6 +64,8 @@ class CeilingConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > lo):
                 raise ValueError(f"{name} = {v!r} is invalid: valid range is ({lo}, inf)")
+        if not (math.isfinite(self.tail) and self.tail >= 0.0):
+            raise ValueError(f"tail = {self.tail!r} is invalid: valid range is [0, inf) [s]")
         if not self.sigma_min >= 0.0:
             raise ValueError(f"sigma_min = {self.sigma_min!r} is invalid: valid range is [0, inf)")
         if not self.preview >= 0.0:
@@ -87,7 +92,8 @@ class CeilingPlanner:
         self.sky = Skyhook.from_env(self.env)
         dt = self.env.config["control_interval"]
         self.steps = dict(block=_steps(config.block, dt, "block"), replan=_steps(config.replan, dt, "replan"),
-                          horizon=_steps(config.horizon, dt, "horizon"))
+                          horizon=_steps(config.horizon, dt, "horizon"),
+                          tail=_steps(config.tail, dt, "tail") if config.tail > 0 else 0)
         self.n_blocks = -(-self.steps["horizon"] // self.steps["block"])
         self.n_act = self.env.action_space.shape[0]
         self.rng = np.random.default_rng(config.seed)
@@ -98,7 +104,8 @@ class CeilingPlanner:
 
     def _rollouts(self, state, obs, sky_state, offsets, track):
         """The cost of each offset sequence (S, n_blocks, n_act) from ``state``: the worst car's episode ``a_w``
-        [m/s²] at the horizon's end (at the episode's end if sooner; inf at a safety violation)."""
+        [m/s²] at the end of the horizon and its skyhook tail (at the episode's end if sooner; inf at a safety
+        violation)."""
         vec, S = self.vec, len(offsets)
         vec.set_state(state, np.arange(S))
         if track is not None:
@@ -107,10 +114,11 @@ class CeilingPlanner:
         st = np.repeat(sky_state[None], S, axis=0)
         cost = np.full(S, np.nan)
         alive = np.ones(S, bool)
-        b = self.steps["block"]
-        for k in range(self.steps["horizon"]):
+        b, n_plan = self.steps["block"], self.steps["horizon"]
+        for k in range(n_plan + self.steps["tail"]):
             a, st = self.sky.predict(obs, state=st, episode_start=np.zeros(S, bool))
-            a = np.clip(a + offsets[:, k // b], -1.0, 1.0).astype(np.float32)
+            if k < n_plan:
+                a = np.clip(a + offsets[:, k // b], -1.0, 1.0).astype(np.float32)
             obs, _, term, _, info = vec.step(a)
             self.sub_steps += int(alive.sum())
             end = term & alive
@@ -266,13 +274,12 @@ def _steps(seconds, dt, name):
 VARIANTS = {
     "base": ({}, {}),
     "samples-x2": ({"n_samples": 32}, {}),
-    "horizon-x2": ({"horizon": 2.0}, {}),
+    "horizon-x2": ({"horizon": 2.0, "tail": 1.0}, {}),
     "all-dampers": ({}, {"controlled": "all"}),
     **{f"preview-{d:g}m": ({"preview": float(d)}, {}) for d in (0, 25, 50, 100, 200)},
 }
 #: the scenarios of ``standard-v1`` the study rides (the shorter ones: the planner costs ~10^2 env steps a step)
-STUDY_SCENARIOS = ("viaduct-v88-german-low", "viaduct-v72.9-german-high", "viaduct-v48.6-german-high",
-                   "mixed-v88-german-low")
+STUDY_SCENARIOS = ("viaduct-v88-german-low", "viaduct-v72.9-german-high", "mixed-v88-german-low")
 
 
 def skyhook_episode(env, seed, options) -> dict:

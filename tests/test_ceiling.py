@@ -45,7 +45,8 @@ def _execute(planner, obs, st, plan, n):
 def test_the_predicted_cost_is_what_the_real_env_then_rides(env, preview):
     """With the whole track known (or more of it than the horizon reaches), a sequence's predicted cost is the
     real env's a_w after it ran that sequence, bit for bit: the candidates are the real continuation."""
-    cfg = CeilingConfig(horizon=0.3, block=0.1, replan=0.3, n_samples=3, n_iters=1, n_elite=1, preview=preview)
+    cfg = CeilingConfig(horizon=0.3, tail=0.0, block=0.1, replan=0.3, n_samples=3, n_iters=1, n_elite=1,
+                        preview=preview)
     planner = CeilingPlanner(env, cfg)
     state, obs, st = _start(planner)
     offs = np.random.default_rng(0).normal(0.0, 0.3, (3, planner.n_blocks, planner.n_act))
@@ -58,7 +59,7 @@ def test_the_predicted_cost_is_what_the_real_env_then_rides(env, preview):
 
 
 def test_without_preview_the_planner_rides_another_future(env):
-    cfg = CeilingConfig(horizon=0.3, block=0.1, replan=0.3, n_samples=2, n_iters=1, n_elite=1, preview=0.0)
+    cfg = CeilingConfig(horizon=0.3, tail=0.0, block=0.1, replan=0.3, n_samples=2, n_iters=1, n_elite=1, preview=0.0)
     planner = CeilingPlanner(env, cfg)
     state, obs, st = _start(planner)
     offs = np.zeros((2, planner.n_blocks, planner.n_act))
@@ -71,14 +72,14 @@ def test_without_preview_the_planner_rides_another_future(env):
 
 def test_zero_spread_is_skyhook_bit_for_bit(env):
     """With every sample at the mean (no spread) and that mean zero, the planner rides skyhook's episode."""
-    cfg = CeilingConfig(horizon=0.2, block=0.1, replan=0.2, n_samples=2, n_iters=1, n_elite=1, sigma=1e-300,
+    cfg = CeilingConfig(horizon=0.2, tail=0.1, block=0.1, replan=0.2, n_samples=2, n_iters=1, n_elite=1, sigma=1e-300,
                         sigma_min=0.0)
     planner = CeilingPlanner(env, cfg)
     ep = planner.episode(0, OPTS)
     ref = rollout(env, Skyhook.from_env(env), 0, OPTS)
     assert ep.info["a_w"] == ref.info["a_w"] and ep.ret == ref.ret and ep.steps == ref.steps
     assert planner.last_cost["env_steps"] == ref.steps
-    assert planner.last_cost["planner_steps"] == pytest.approx(2 * 20 * math.ceil(ref.steps / 20), rel=0.05)
+    assert planner.last_cost["planner_steps"] == pytest.approx(2 * 30 * math.ceil(ref.steps / 20), rel=0.05)
 
 
 def test_by_name_and_bad_settings(env):

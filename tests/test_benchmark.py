@@ -266,3 +266,30 @@ def test_train_py_oracle_per_seed_is_the_best_single_env_episode_of_its_grid():
         assert (b["seed"], b["u_k"], b["u_c"]) == (s, *grid.points[j])
         assert math.isclose(b["a_w"], per[j]["a_w"], rel_tol=1e-9) and math.isclose(b["return"], per[j]["return"],
                                                                                    rel_tol=1e-9)
+
+
+def test_gap_closed_is_the_paired_share_of_the_gap():
+    from ttb_env.benchmark.runner import gap_closed
+
+    sky = [{"scenario": s, "a_w": a} for s, a in (("a", 1.0), ("b", 2.0), ("c", 3.0))]
+    ceil = [{"scenario": s, "a_w": a} for s, a in (("a", 0.9), ("b", 1.8))]  # (no "c": not paired)
+    half = [{"scenario": s, "a_w": a} for s, a in (("a", 0.95), ("b", 1.9), ("c", 0.0))]
+    g = gap_closed(half, sky, ceil)
+    assert g["n"] == 2 and g["gap_closed"][0] == pytest.approx(0.5)
+    assert g["gap_closed"][1] <= 0.5 <= g["gap_closed"][2]
+    assert gap_closed(ceil, sky, ceil)["gap_closed"][0] == pytest.approx(1.0)
+    assert gap_closed(sky, sky, ceil)["gap_closed"][0] == 0.0
+    worse = [{"scenario": s, "a_w": a} for s, a in (("a", 1.1), ("b", 2.2))]
+    assert gap_closed(worse, sky, ceil)["gap_closed"][0] == pytest.approx(-1.0)
+    assert all(math.isnan(x) for x in gap_closed(half, sky, sky)["gap_closed"])  # (no gap: undefined)
+
+
+def test_standard_v2_is_standard_v1_on_the_v2_ids():
+    import gymnasium as gym
+
+    v1, v2 = get_suite("standard-v1"), get_suite("standard-v2")
+    assert v2.id == "standard-v2" and v2.oracle and len(v2.scenarios) == len(v1.scenarios)
+    for a, b in zip(v1.scenarios, v2.scenarios):
+        assert b.env_id == a.env_id[:-2] + "v2" and gym.spec(b.env_id) is not None
+        assert (a.name, a.speed, a.irregularity, a.irregularity_seed, a.seed, a.env_kwargs) == \
+            (b.name, b.speed, b.irregularity, b.irregularity_seed, b.seed, b.env_kwargs)

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..io import atomic_save, atomic_write_text
 from .oracle import ORACLE_NAME
-from .runner import aggregate, fmt_ci
+from .runner import CEILING, GAP_FROM, aggregate, fmt_ci
 from .suites import Suite
 
 
@@ -58,6 +58,20 @@ def leaderboard(suite: Suite, episodes, reference="passive", wall_time_s=None) -
                      f"{fmt_ci(d['sperling_wz'], 3)} | {d['bridge_acc_peak_en1990'][0]:.3f} | "
                      f"{d['min_contact_force'][0] / 1e3:.1f} | {d['control_effort'][0]:.3f} | "
                      f"{100 * d['deck_acc_ok_share']:.0f} % | {100 * d['en1990_share']['very good']:.0f} % |")
+    if CEILING in agg and GAP_FROM in agg:
+        lines += ["", f"Gap closed between `{GAP_FROM}` and `{CEILING}` (the clairvoyant planner, "
+                      f"`agents.ceiling`): sum over the scenarios of (a_w,{GAP_FROM} − a_w) / sum of "
+                      f"(a_w,{GAP_FROM} − a_w,{CEILING}), paired, 95 % bootstrap CI over the scenarios "
+                      f"(1: the ceiling's level, 0: {GAP_FROM}'s, < 0: worse than {GAP_FROM}):", "",
+                  "| policy | gap closed [-] | scenarios |", "|---|---|---|"]
+        for p in order:
+            g = agg[p]["gap_closed"]
+            lines.append(f"| `{p}` | {fmt_ci(g['gap_closed'], 3)} | {g['n']} |")
+        costs = [e["cost"] for e in episodes if e["policy"] == CEILING and "cost" in e]
+        if costs:
+            lines += ["", f"The ceiling's cost: {sum(c['env_steps'] for c in costs)} env steps, "
+                          f"{sum(c['planner_steps'] for c in costs)} planner sub-env steps, "
+                          f"{sum(c['wall_s'] for c in costs):.0f} s of wall time (settings: {costs[0]['planner']})."]
     refs = [r for r in dict.fromkeys((reference, ORACLE_NAME)) if r in agg]
     if refs:
         lines += ["", "Paired differences of a_w (policy − reference, same episodes) [m/s²], mean [95 % CI]:", "",

@@ -165,6 +165,31 @@ def paired(eps, ref_eps, metric: str = "a_w") -> dict:
             "diff": bootstrap_ci([m - r for m, r in pairs]), "n": len(pairs)}
 
 
+#: the row that bounds what a controller of the same elements can do (:mod:`agents.ceiling`), and the one that
+#: "gap closed" starts from
+CEILING, GAP_FROM = "ceiling", "skyhook"
+
+
+def gap_closed(eps, from_eps, ceiling_eps, metric: str = "a_w", n_boot: int = 2000, seed: int = 0):
+    """The share of the gap between ``from_eps`` (skyhook's episodes) and ``ceiling_eps`` (the ceiling's) that
+    ``eps`` close, over the scenarios all three ran: ``sum(m_from - m) / sum(m_from - m_ceiling)`` [-] (1: the
+    ceiling's level; 0: skyhook's; a ratio of paired sums, not a mean of per-episode ratios, whose gaps may be
+    near 0), with a 95 % percentile-bootstrap CI over the scenarios, and the number of scenarios ``n``."""
+    a = {e["scenario"]: e[metric] for e in from_eps}
+    c = {e["scenario"]: e[metric] for e in ceiling_eps}
+    rows = np.array([(a[e["scenario"]] - e[metric], a[e["scenario"]] - c[e["scenario"]]) for e in eps
+                     if e["scenario"] in a and e["scenario"] in c], float).reshape(-1, 2)
+    if len(rows) == 0 or not np.all(np.isfinite(rows)) or rows[:, 1].sum() <= 0.0:
+        return {"gap_closed": (math.nan,) * 3, "n": len(rows)}
+    ratio = rows[:, 0].sum() / rows[:, 1].sum()
+    rng = np.random.default_rng(seed)
+    pick = rng.integers(0, len(rows), (n_boot, len(rows)))
+    num, den = rows[pick, 0].sum(axis=1), rows[pick, 1].sum(axis=1)
+    boots = np.divide(num, den, out=np.full(n_boot, np.nan), where=den > 0)
+    lo, hi = np.nanpercentile(boots, [2.5, 97.5])
+    return {"gap_closed": (float(ratio), float(lo), float(hi)), "n": len(rows)}
+
+
 def aggregate(episodes: list[dict], reference: str = "passive", references=REFERENCES) -> dict:
     """Per policy: mean and 95 % bootstrap CI of each metric (:data:`ALL_METRICS`; NaN where an episode
     lacks it), the paired improvement of ``a_w`` over ``reference`` [%] with its CI
@@ -186,6 +211,8 @@ def aggregate(episodes: list[dict], reference: str = "passive", references=REFER
         d["deck_acc_ok_share"] = sum(e["deck_acc_ok"] for e in eps) / len(eps)
         d["safety_violations"] = sum(bool(e.get("safety_violation", False)) for e in eps)
         d["n_episodes"] = len(eps)
+        if CEILING in by and GAP_FROM in by:
+            d["gap_closed"] = gap_closed(eps, by[GAP_FROM], by[CEILING])
         out[pol] = d
     return out
 

@@ -186,6 +186,16 @@ def _standard_v1():
     return tuple(out)
 
 
+def _standard_v2():
+    """``standard-v1``'s scenarios on the v2 ids (the same dynamics; the observation adds the surveyed track
+    ahead, so that laws and agents that read it run; policies of v1 spaces do not): the suite whose board has
+    the clairvoyant ceiling (``ceiling``, ``ceiling-nopreview`` of :mod:`agents.ceiling`) and every policy's
+    gap closed between skyhook and it."""
+    return tuple(BenchScenario(sc.name, sc.env_id.replace("-v1", "-v2"), sc.speed, sc.irregularity,
+                               sc.irregularity_seed, sc.seed, dict(sc.env_kwargs), sc.tags)
+                 for sc in _standard_v1())
+
+
 SUITES = {
     "smoke": Suite("smoke", "v0", _smoke(), "two short scenarios for CI (coarse rail: mr = 8)"),
     "standard": Suite("standard", "v0", _standard(),
@@ -203,6 +213,10 @@ SUITES = {
                          "German low and high interference and FRA class 5; two and four ICE3 cars; seeds 30100+; "
                          "with the best-constant oracle",
                          oracle=True),
+    "standard-v2": Suite("standard", "v2", _standard_v2(),
+                         "standard-v1's 17 episodes on the v2 ids (the same dynamics; the surveyed track ahead in "
+                         "the observation); with the best-constant oracle; its board adds the clairvoyant ceiling "
+                         "and every policy's gap closed between skyhook and the ceiling", oracle=True),
 }
 
 
@@ -213,7 +227,7 @@ def suite_names() -> list:
 
 def get_suite(name: str) -> Suite:
     """The suite ``name``: a key of :data:`SUITES` (``smoke``, ``standard`` = ``standard-v0``, ``lines``,
-    ``standard-v1``) or a suite id (``smoke-v0``, ``standard-v0``, ``lines-v0``, ``standard-v1``)."""
+    ``standard-v1``, ``standard-v2``) or a suite id (``smoke-v0``, ``standard-v0``, ``lines-v0``, ...)."""
     if name in SUITES:
         return SUITES[name]
     for s in SUITES.values():

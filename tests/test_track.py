@@ -91,3 +91,26 @@ def test_undamped_free_track_bridge_conserves_energy_under_newmark():
     for _ in range(500):
         q2, qd2, qdd2 = newmark_step(mC.M_B, mC.C_B, mC.K_B, f, q2, qd2, qdd2, coef)
     assert 0.5 * qd2 @ mC.M_B @ qd2 + 0.5 * q2 @ mC.K_B @ q2 < 0.5 * e_start
+
+
+def test_track_model_is_the_same_for_every_blas_thread_count():
+    """The quadrature integrals (products over thousands of nodes) run on one BLAS thread: a model built while
+    BLAS may use 2 threads equals the single-thread one bit for bit (multithreaded OpenBLAS splits such a
+    product's sums differently: ~1e-15 relative, ~1e-9 in the pinned trajectories; ttb_env.blas)."""
+    from threadpoolctl import threadpool_limits
+
+    from ttb_env.line import LineScenario
+    from ttb_env.envs.task import Task
+    from ttb_env.envs.config import ENV_CONFIGS
+    from ttb_env.physics.line_track import LineTrackModel
+
+    tb = Task(**ENV_CONFIGS["ttb_env/FullCarComfort-v0"]).track_model  # 5 + 32 modes, 5 520 nodes
+    line = Task(**ENV_CONFIGS["ttb_env/Viaduct-v1"]).base_scenario
+    built = {}
+    for n in (1, 2):
+        with threadpool_limits(limits=n, user_api="blas"):
+            m = TrackBridgeModel(tb.bridge, tb.track, tb.mb, tb.mr, tb.n_quad)
+            lm = LineTrackModel(line)
+            built[n] = [m.M_B, m.C_B, m.K_B, m.K_cross, *lm.span_blocks(0).values(), *lm.pair_blocks(0, 1).values()]
+    for a, b in zip(built[1], built[2]):
+        np.testing.assert_array_equal(a, b)

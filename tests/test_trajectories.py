@@ -3,8 +3,17 @@ recorded when it was released (``tests/data/trajectories_*.npz``, written by ``t
 the v0 ids of the single span at commit 29eb3cb, the line ids at their release).
 
 A registered id never changes behaviour: observations, rewards, flags and every info value of the
-compiled env must agree to 1e-12 relative; the exact backend (analytic shapes) to 1e-9, the
-documented distance between the two physics.
+compiled env must agree to :data:`RTOL` of each quantity's scale (its largest magnitude over the
+rollout); the exact backend (analytic shapes) to the same, the documented distance between the two
+physics being ~1e-10.
+
+Why not 1e-12: the rollouts amplify round-off.  The model's build differs in its last bits between
+machines (numpy's SIMD kernels of exp, sin, cos: AVX-512 against AVX2) and between orders of summation,
+and 300 steps turn that into up to 2.4e-8 of a quantity's scale (measured: the stored files against an
+AMD EPYC with AVX-512, any BLAS thread count; the v1 re-recording of 28b2949 measured 3e-8 for a
+changed summation order).  The BLAS thread count itself no longer matters (``ttb_env.blas``,
+``tests/test_track.py``).  1e-6 leaves 40x that margin and is still far below what any change of the
+model, the reward or the observation moves (1e-4 and more).
 """
 
 from pathlib import Path
@@ -17,6 +26,7 @@ from ttb_env.envs import ENV_CONFIGS
 
 DATA = Path(__file__).parent / "data"
 RECORDED = {env_id: name for name, ids in T.RELEASES.items() for env_id in ids}
+RTOL = 1e-6  #: agreement with the stored trajectories, relative to each quantity's scale (module docstring)
 
 
 def test_every_registered_id_has_recorded_trajectories():
@@ -58,19 +68,19 @@ def _compare(new, ref, rtol):
 
 @pytest.mark.parametrize("env_id", list(ENV_CONFIGS))
 def test_single_env_reproduces_recorded_trajectory(env_id, refs):
-    _compare(T.rollout_single(env_id, max_steps=T.SINGLE_MAX.get(env_id)), refs[RECORDED[env_id]], 1e-12)
+    _compare(T.rollout_single(env_id, max_steps=T.SINGLE_MAX.get(env_id)), refs[RECORDED[env_id]], RTOL)
 
 
 @pytest.mark.parametrize("env_id", list(ENV_CONFIGS))
 def test_vector_env_reproduces_recorded_trajectory(env_id, refs):
-    _compare(T.rollout_vector(env_id), refs[RECORDED[env_id]], 1e-12)
+    _compare(T.rollout_vector(env_id), refs[RECORDED[env_id]], RTOL)
 
 
 def test_exact_backend_reproduces_recorded_trajectory(refs):
     _compare(T.rollout_single("ttb_env/TrainTrackBridge-v0", backend="exact", max_steps=T.EXACT_STEPS),
-             refs["trajectories_29eb3cb.npz"], 1e-6)
+             refs["trajectories_29eb3cb.npz"], RTOL)
 
 
 def test_exact_backend_reproduces_recorded_trajectory_with_suspensions_as_built(refs):
     _compare(T.rollout_single("ttb_env/TrainTrackBridge-v1", backend="exact", max_steps=T.EXACT_STEPS),
-             refs["trajectories_v1.npz"], 1e-6)
+             refs["trajectories_v1.npz"], RTOL)

@@ -149,12 +149,12 @@ class EnvCore:
     @staticmethod
     def bytes_per_env(task) -> float:
         """Estimated memory of one env [bytes]: records, state and histories, vehicle blocks, irregularity
-        table (its visited range at the finest spacing of the spectra, 1 m / 40), observation."""
+        table (its visited range at the spacing lambda_min / 40 of the band's shortest wave), observation."""
         vm, n_sub = task.vehicle_model, task.n_sub
         n = task.n_state
         n_rec = task.episode_steps(task.speed_range[0]) * n_sub + 1
         lo, hi = task.visit_range(task.speed_range[1])
-        n_irr = (hi - lo) * 40.0 + 200
+        n_irr = (hi - lo) * 40.0 / task.irr_band[0] + 200
         blocks = task.Nv * (13 * vm.n_i ** 2 + 8 * vm.n_i * vm.n_a + 4 * vm.n_a ** 2)
         n_rows = task.deck_rows()[0].shape[1]
         return 8.0 * (n_rec * (task.Nv + n_rows) + 12 * n + blocks + 5 * n_irr + task.observation_space.shape[0])

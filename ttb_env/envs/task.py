@@ -16,7 +16,7 @@ from gymnasium import spaces
 
 from ..line import LINE_PRESETS, Line, LineScenario, l0_min, load_line
 from ..params import (HARDWARE_PRESETS, V_MAX, BridgeParams, FullCarVehicle, RigidCarVehicle, Scenario, SolverParams,
-                      SuspensionHardware, TrackParams, TrainParams, VEHICLE_PRESETS, check_time_step)
+                      SuspensionHardware, TrackParams, TrainParams, VEHICLE_PRESETS, WRONG_UNITS, check_time_step)
 from ..physics.irregularity import SPECTRA, IrregularityProfile
 from ..physics.line_track import LineTrackModel
 from ..physics.track import TrackBridgeModel
@@ -114,9 +114,13 @@ class Task:
         if irr != "none" and irr not in SPECTRA:
             _bad("irregularity", irr, f"'none' or one of {list(SPECTRA)}")
         self.irr_default = irr
-        self.irr_scale = _nonneg("irregularity_scale", cfg["irregularity_scale"])
-        self.irr_band = _pair("irregularity_band", cfg["irregularity_band"], 0.0)
-        self.irr_ramp = _nonneg("irregularity_ramp", cfg["irregularity_ramp"])
+        self.irr_scale = _bounded("irregularity_scale", cfg["irregularity_scale"], 0.0, IRR_SCALE_MAX, "-")
+        self.irr_band = band = _pair("irregularity_band", cfg["irregularity_band"], 0.0)
+        if not IRR_WAVELENGTH[0] <= band[0] < band[1] <= IRR_WAVELENGTH[1]:
+            _bad("irregularity_band", cfg["irregularity_band"],
+                 f"a pair (low, high) with {IRR_WAVELENGTH[0]:g} <= low < high <= {IRR_WAVELENGTH[1]:g} [m] (track "
+                 f"geometry; shorter waves are rail roughness, longer ones the alignment){WRONG_UNITS}")
+        self.irr_ramp = _bounded("irregularity_ramp", cfg["irregularity_ramp"], 0.0, RAMP_MAX, "s")
         self.irr_n = n_irr = cfg["irregularity_components"]
         if isinstance(n_irr, bool) or not isinstance(n_irr, numbers.Integral) or not 1 <= n_irr <= 100_000:
             _bad("irregularity_components", n_irr, "an integer in [1, 100000]")
@@ -135,11 +139,10 @@ class Task:
         self.Nv = train.n_vehicles
         self.k_range = _pair("k_range", cfg["k_range"], 0.0, strict_low=True, around_one=True)
         self.c_range = _pair("c_range", cfg["c_range"], 0.0, around_one=True)
-        for name in ("a_ref", "stroke_limit"):
-            if _nonneg(name, cfg[name]) <= 0:
-                _bad(name, cfg[name], "(0, inf)")
+        for name, (lo_, hi_, unit) in REWARD_SCALES.items():
+            _bounded(name, cfg[name], lo_, hi_, unit)
         for name in ("w_pitch", "w_stroke", "w_effort", "safety_penalty", "safety_stroke_factor"):
-            _nonneg(name, cfg[name])
+            _bounded(name, cfg[name], 0.0, WEIGHT_MAX, "-")
         if cfg["reward_weighting"] not in ("Wk", "Wb", "none"):
             _bad("reward_weighting", cfg["reward_weighting"], "'Wk', 'Wb' or 'none'")
         self._hardware(cfg, vm)
@@ -330,11 +333,14 @@ class Task:
     def irr_range(self, v):
         """Tabulation range ``(x_lo, x_hi)`` [m] of the irregularity: from behind the train at the start
         to the end of the exact solver's look-ahead chunk at ``max(v, v_max)`` (the same grid every
-        episode of the speed range, so its transform plan is reused)."""
+        episode of the speed range, so its transform plan is reused), and at least the positions the
+        axles visit (:meth:`visit_range`) with 10 m to spare: at a low ``v_max`` or a short ``dt`` the
+        chunk ends before the last axle's end of the episode (a long train on a line)."""
         bs = self.base_scenario
         w_lo, w_hi = bs.axle_window
-        x_lo = w_lo - bs.train.length - 10.0
-        x_hi = w_hi + max(v, self.speed_range[1]) * CMSSolver.CHUNK * bs.solver.dt + 10.0
+        visit_lo, visit_hi = self.visit_range(v)
+        x_lo = min(w_lo - bs.train.length, visit_lo) - 10.0
+        x_hi = max(w_hi + max(v, self.speed_range[1]) * CMSSolver.CHUNK * bs.solver.dt, visit_hi) + 10.0
         return x_lo, x_hi
 
     def sample_profile(self, irr, irr_seed, v):
@@ -457,9 +463,23 @@ def _bad(name, value, valid):
     raise ValueError(f"TrainTrackBridgeEnv: {name} = {value!r} is invalid: valid range is {valid}")
 
 
-def _nonneg(name, value):
-    if not _real(value) or not math.isfinite(value) or value < 0:
-        _bad(name, value, "[0, inf)")
+#: bounds of the reward's scales ``name: (low, high, unit)``: an acceleration scale of the reward from
+#: 1 mm/s^2 (below any comfort threshold) to 1000 m/s^2, a stroke limit from 1 mm to 1 m; beyond them
+#: the scaled terms over- or underflow (a_ref = 1e-300: an infinite reward; stroke_limit = 1e-300: an
+#: infinite observation) or are a unit error
+REWARD_SCALES = {"a_ref": (1e-3, 1e3, "m/s^2"), "stroke_limit": (1e-3, 1.0, "m")}
+#: largest weight or penalty of the reward (and safety factor) [-]: its terms stay finite (< 1e18)
+WEIGHT_MAX = 1e6
+#: wavelength band [m] of the irregularity spectra; the tabulation's spacing is lambda_min / 40
+IRR_WAVELENGTH = (0.1, 1000.0)
+IRR_SCALE_MAX = 100.0  #: largest amplitude multiplier of the irregularity [-]
+RAMP_MAX = 1e3         #: longest fade-in of the irregularity [s]
+
+
+def _bounded(name, value, low, high, unit):
+    """``value`` as a float in ``[low, high]`` [unit] (else a clear error naming ``name``)."""
+    if not _real(value) or not math.isfinite(value) or not low <= value <= high:
+        _bad(name, value, f"[{low:g}, {high:g}] [{unit}]")
     return float(value)
 
 

@@ -34,7 +34,8 @@ import numpy as np
 
 from ..line import LineScenario
 from .beams import BridgeModes, PseudoStatic, RailModes
-from .track import gauss_panels
+from ..blas import one_thread
+from .track import gauss_panels, integral
 
 
 class RingModes:
@@ -88,11 +89,6 @@ def _panels(edges, n_quad):
     """Gauss–Legendre nodes and weights on the sorted breakpoints ``edges`` (panels of at most 0.5 m each)."""
     parts = [gauss_panels(lo, hi, n_quad) for lo, hi in zip(edges[:-1], edges[1:]) if hi > lo]
     return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
-
-
-def _integral(f, g, w):
-    """``∫ f g^T`` by the quadrature weights ``w``: (N, m) x (N, n) -> (m, n)."""
-    return (f * w[:, None]).T @ g
 
 
 class LineTrackModel:
@@ -185,6 +181,7 @@ class LineTrackModel:
 
     # ---------------------------------------------------------------- integrals
 
+    @one_thread
     def span_blocks(self, j: int) -> dict:
         """Blocks of span ``j`` alone (method.md §9), as in :class:`~ttb_env.physics.track.TrackBridgeModel`:
         ``M`` (mb, mb) [-], ``M_r`` (mb, mr), ``C``, ``C_r`` [1/s], ``K`` [1/s²], ``K_cross`` (mb, mr) (a check:
@@ -202,20 +199,21 @@ class LineTrackModel:
         pr_B, pr_A = self.phi_r(xB), self.phi_r(xA)
         kf, cf, cr, mr_ = self.kf, self.cf, self.c_r, self.m_r
         d = pb_B - ps_B
-        dK = kf * _integral(pb_B, pb_B, wB) - kf * _integral(pb_B, ps_B, wB)
+        dK = kf * integral(pb_B, pb_B, wB) - kf * integral(pb_B, ps_B, wB)
         out = {
-            "M": np.eye(self.mb_span) + mr_ * _integral(ps_A, ps_A, wA),
-            "M_r": mr_ * _integral(ps_A, pr_A, wA),
-            "C": (s.bridge.damping * _integral(pb_B, pb_B, wB) + cf * _integral(d, d, wB)
-                  + cf * _integral(ps_O, ps_O, wO) + cr * _integral(ps_A, ps_A, wA)),
-            "C_r": -cf * _integral(pb_B, pr_B, wB) + (cf + cr) * _integral(ps_A, pr_A, wA),
+            "M": np.eye(self.mb_span) + mr_ * integral(ps_A, ps_A, wA),
+            "M_r": mr_ * integral(ps_A, pr_A, wA),
+            "C": (s.bridge.damping * integral(pb_B, pb_B, wB) + cf * integral(d, d, wB)
+                  + cf * integral(ps_O, ps_O, wO) + cr * integral(ps_A, ps_A, wA)),
+            "C_r": -cf * integral(pb_B, pr_B, wB) + (cf + cr) * integral(ps_A, pr_A, wA),
             "K": np.diag(s.modes.omega**2) + 0.5 * (dK + dK.T),
-            "K_cross": (self.EI * _integral(s.psi(xA - s.xs, 2), self.phi_r(xA, 2), wA)
-                        + kf * _integral(ps_A, pr_A, wA) - kf * _integral(pb_B, pr_B, wB)),
+            "K_cross": (self.EI * integral(s.psi(xA - s.xs, 2), self.phi_r(xA, 2), wA)
+                        + kf * integral(ps_A, pr_A, wA) - kf * integral(pb_B, pr_B, wB)),
         }
         self._blocks[j] = out
         return out
 
+    @one_thread
     def pair_blocks(self, j: int, l: int):
         """Coupling blocks of spans ``j < l`` whose ``psi`` overlap (``None`` if they do not): ``M``, ``C``,
         ``K`` (mb, mb), rows span ``j``, columns span ``l``; ``K_skew`` the asymmetry of the two forms of
@@ -233,14 +231,15 @@ class LineTrackModel:
         pj, pl = sj.psi(x - sj.xs), sl.psi(x - sl.xs)
         wj, wl = sj.modes(x - sj.xs), sl.modes(x - sl.xs)   # W phi_b: zero off each deck
         kf, cf, cr = self.kf, self.cf, self.c_r
-        K1 = -kf * _integral(wj, pl, w)
-        K2 = -kf * _integral(pj, wl, w)   # the transpose of the (l, j) form
-        out = {"M": self.m_r * _integral(pj, pl, w),
-               "C": cf * _integral(wj - pj, wl - pl, w) + cr * _integral(pj, pl, w),
+        K1 = -kf * integral(wj, pl, w)
+        K2 = -kf * integral(pj, wl, w)   # the transpose of the (l, j) form
+        out = {"M": self.m_r * integral(pj, pl, w),
+               "C": cf * integral(wj - pj, wl - pl, w) + cr * integral(pj, pl, w),
                "K": 0.5 * (K1 + K2), "K_skew": 0.5 * (K1 - K2)}
         self._pairs[key] = out
         return out
 
+    @one_thread
     def _rail_damping(self) -> np.ndarray:
         """``N_r = (cf + c_r) ∫ phi_r phi_r^T`` [1/s]: analytic on the ring, by quadrature on the clamped rail."""
         if self.ring:
@@ -248,7 +247,7 @@ class LineTrackModel:
         edges = sorted({0.0, self.scenario.line.length, *(e for s in self.spans for e in (s.xs, s.xe))})
         x, w = _panels(edges, self.n_quad)
         pr = self.phi_r(x)
-        return (self.cf + self.c_r) * _integral(pr, pr, w)
+        return (self.cf + self.c_r) * integral(pr, pr, w)
 
     # ---------------------------------------------------------------- configurations
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..blas import one_thread
 from ..params import BridgeParams, TrackParams
 from .beams import BridgeModes, PseudoStatic, RailModes
 
@@ -26,6 +27,12 @@ def gauss_panels(a: float, b: float, n_quad: int, panel: float = PANEL_LENGTH):
     h = 0.5 * np.diff(edges)[:, None]
     mid = 0.5 * (edges[:-1] + edges[1:])[:, None]
     return (mid + h * t).ravel(), (h * w).ravel()
+
+
+def integral(f, g, w):
+    """``∫ f g^T`` by the quadrature weights ``w``: (N, m) x (N, n) -> (m, n).  A product over thousands of
+    nodes: call it under :func:`ttb_env.blas.one_thread` (the same sums for every BLAS thread count)."""
+    return (f * w[:, None]).T @ g
 
 
 @dataclass
@@ -64,6 +71,7 @@ class TrackBridgeModel:
     def nB(self) -> int:
         return self.mb + self.mr
 
+    @one_thread
     def _assemble(self):
         b, t, mb = self.bridge, self.track, self.mb
         xL, wL = gauss_panels(-t.l0, 0.0, self.n_quad)
@@ -71,9 +79,6 @@ class TrackBridgeModel:
         xR, wR = gauss_panels(b.lb, b.lb + t.l0, self.n_quad)
         xO, wO = np.concatenate([xL, xR]), np.concatenate([wL, wR])
         x_all, w_all = np.concatenate([xL, xB, xR]), np.concatenate([wL, wB, wR])
-
-        def integral(f, g, w):  # ∫ f g^T
-            return (f * w[:, None]).T @ g
 
         pb_B = self.phi_b(xB)
         ps_B, ps_O, ps_all = self.psi(xB), self.psi(xO), self.psi(x_all)

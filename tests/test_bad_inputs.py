@@ -81,6 +81,14 @@ def test_bad_toml_is_refused_with_the_key(tmp_path, text, match):
     ({"n_vehicles": 10**6}, "n_vehicles"),
     ({"mr": 100000}, "mr"),
     ({"approach_length": True}, "approach_length"),
+    # issue 34, point 3: inside the old ranges, but over- or underflowing (or a unit error)
+    ({"a_ref": 1e-300}, "a_ref"),                          # was a ZeroDivisionError at the first step
+    ({"stroke_limit": 1e-300}, "stroke_limit"),            # was an infinite observation at reset
+    ({"irregularity_band": (1e-9, 1e9)}, "irregularity_band"),  # was a MemoryError for 35.7 TiB
+    ({"irregularity_band": (5.0, 5.0)}, "irregularity_band"),   # was an error of the profile at reset
+    ({"irregularity_scale": 1e300}, "irregularity_scale"),
+    ({"w_pitch": 1e300}, "w_pitch"),
+    ({"safety_penalty": 1e300}, "safety_penalty"),
 ])
 def test_bad_env_configuration_is_refused_at_construction(kwargs, name):
     with pytest.raises(ValueError, match=rf"{name} = .* is invalid"):
@@ -138,3 +146,11 @@ def test_bad_actions_and_stepping_past_the_end(backend):
         env.step(np.zeros(n))
     env.reset(seed=1)
     env.step(np.zeros(n))   # a new episode steps again
+
+
+def test_a_passage_too_long_for_memory_is_refused_before_it_runs():
+    """Issue 34, point 3: ``ttb simulate --speed 1e-6`` was a numpy MemoryError (2.1e11 steps)."""
+    from ttb_env.solver.passage import simulate
+
+    with pytest.raises(ValueError, match=r"a passage at speed = 1e-06 m/s \(214000000000 steps .* GiB"):
+        simulate(paper_car().replace(speed=1e-6))

@@ -157,3 +157,26 @@ def test_line_env_pickles_to_an_equal_env():
     a, _ = _episode(env, 21, acts)
     b, _ = _episode(clone, 21, acts)
     assert np.array_equal(a, b) and clone.task.line == env.task.line
+
+
+@pytest.mark.parametrize("env_id,kwargs", [
+    ("ttb_env/Line-v1", {"speed_range": (30.0, 30.0)}),
+    ("ttb_env/Line-v1", {"dt": 0.0005, "control_interval": 0.01}),
+    ("ttb_env/Viaduct-v1", {"speed_range": (25.0, 25.0)}),
+])
+def test_low_speed_and_short_time_step_line_configurations_reset_and_step(env_id, kwargs):
+    """Issue 34, point 2: at a low v_max or a short dt, the exact solver's look-ahead chunk ended before the
+    last axle's end of the episode, and the irregularity's table did not cover what the batch needs (an
+    internal error at reset).  The table now covers the positions the axles visit, 10 m to spare."""
+    import gymnasium as gym
+
+    env = gym.make(env_id, **kwargs)
+    task = env.unwrapped.task
+    lo, hi = task.irr_range(task.speed_range[0])
+    v_lo, v_hi = task.visit_range(task.speed_range[0])
+    assert lo <= v_lo - 10.0 and hi >= v_hi + 10.0
+    for seed in (0, 1):  # a second reset through gymnasium's wrappers too
+        obs, _ = env.reset(seed=seed)
+        for _ in range(3):
+            obs, r, *_ = env.step(env.action_space.sample())
+        assert np.isfinite(obs).all() and np.isfinite(r)

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import Scenario
+from ..params import Scenario, check_memory
 from .cms import CMSSolver, _Sampled, contact_forces
 
 
@@ -195,14 +195,21 @@ def _static_systems(s: CMSSolver, G, r):
 
 
 def passage_steps(s, duration: float | None = None) -> int:
-    """Steps of solver ``s`` over its passage (until the last axle leaves the window) or over ``duration`` [s]."""
+    """Steps of solver ``s`` over its passage (until the last axle leaves the window) or over ``duration`` [s];
+    a passage whose records (``q, q', q''``, the quasi-static response, the contact forces and the outputs
+    derived from them: ~6 n + 2 Na values a step) would not fit in memory is refused before anything runs."""
     if duration is None:
         if s.speed == 0:
             raise ValueError("duration = None is invalid at speed 0: give a duration > 0 [s]")
-        return s.n_steps_passage
-    if not np.isfinite(duration) or duration <= 0:
-        raise ValueError(f"duration = {duration!r} is invalid: valid range is (0, inf) [s]")
-    return int(np.ceil(duration / s.dt - 1e-9))
+        n = s.n_steps_passage
+        what = f"a passage at speed = {s.speed!r} m/s ({n} steps of dt = {s.dt!r} s)"
+    else:
+        if not np.isfinite(duration) or duration <= 0:
+            raise ValueError(f"duration = {duration!r} is invalid: valid range is (0, inf) [s]")
+        n = int(np.ceil(duration / s.dt - 1e-9))
+        what = f"a passage of duration = {duration!r} s ({n} steps of dt = {s.dt!r} s)"
+    check_memory(what, 8.0 * (n + 1) * (6 * s.n + 2 * s.Na))
+    return n
 
 
 def run_passage(s, duration: float | None = None):

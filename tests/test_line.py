@@ -256,3 +256,27 @@ def test_paper_preset_is_todays_default_env_geometry():
     assert (p.x_start, p.x_end) == (sc.track.l0, sc.track.l0 + sc.bridge.lb)  # paper x = line x - l0
     with pytest.raises(ValueError, match="single-span model"):
         LINE_PRESETS["default"].as_single_span()
+
+
+def test_a_small_line_file_cannot_build_a_huge_line(tmp_path, monkeypatch):
+    """Issue 34, point 4: 6 000 tables of repeat = 100000 (348 KB) reached 4.9 GB before the segment limit was
+    checked; the repeats are now counted before they are built, the tables and the file's size before parsing."""
+    import tracemalloc
+
+    import ttb_env.line as L
+
+    p = tmp_path / "huge.toml"
+    p.write_text('[[segments]]\nkind = "track"\nrepeat = 100000\nlength = 60\n' * 6000)
+    tracemalloc.start()
+    with pytest.raises(InputError, match=r"segments\[1\]: repeat = 100000 is invalid: the line would have 200000 "
+                                         r"segments or more, valid is at most 100000"):
+        load_line(p)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 100 * 2**20  # (the parsed tables, ~10 MB; not 6e8 segments)
+    p.write_text('[[segments]]\nkind = "track"\nlength = 60\n' * (L.SEGMENTS_MAX + 1))
+    with pytest.raises(InputError, match=r"segments holds 100001 tables, more than the 100000 segments"):
+        load_line(p)
+    monkeypatch.setattr(L, "LINE_FILE_MAX_BYTES", 1000)
+    with pytest.raises(InputError, match=r"line file .* is \d+ bytes, more than the 1000 valid"):
+        load_line(p)

@@ -121,13 +121,16 @@ def read_json(path, what: str = "file"):
         raise InputError(f"{what} {str(path)!r} is corrupt (not valid JSON: {e})") from None
 
 
-def read_toml(path, what: str = "file") -> dict:
-    """The TOML content of ``path``; a missing, unreadable or malformed file raises :class:`InputError`
-    naming ``what`` and the path (one line)."""
+def read_toml(path, what: str = "file", max_bytes: int | None = None) -> dict:
+    """The TOML content of ``path``; a missing, unreadable or malformed file, or one larger than ``max_bytes``
+    (checked before it is parsed), raises :class:`InputError` naming ``what`` and the path (one line)."""
     import tomllib
 
     try:
         with open(path, "rb") as fh:
+            size = os.fstat(fh.fileno()).st_size
+            if max_bytes is not None and size > max_bytes:
+                raise InputError(f"{what} {str(path)!r} is {size} bytes, more than the {max_bytes} valid")
             return tomllib.load(fh)
     except FileNotFoundError:
         raise InputError(f"{what} {str(path)!r} does not exist") from None

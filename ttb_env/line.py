@@ -55,6 +55,8 @@ _TRACK = TrackParams()  # the paper's rail and rail bed (both rails together): t
 L_MAX = 1e5          #: longest line accepted [m] (100 km; a longer one is probably in other units)
 GAP_MAX = 100.0      #: longest joint after a span [m] (longer: a Track segment)
 SEGMENTS_MAX = 100_000  #: most segments in a line
+#: largest line file read [bytes]: SEGMENTS_MAX tables of a few hundred bytes each (parsed before any check)
+LINE_FILE_MAX_BYTES = 64 * 2**20
 #: Margin [m] beyond Eq. (3) of the first and last segment: each is at least ``l0_min + END_MARGIN``
 #: long (the same 1 m as ``ttb_env.envs.config.approach_length_auto``).
 END_MARGIN = 1.0
@@ -754,6 +756,9 @@ def line_from_dict(d: dict) -> Line:
     if not isinstance(tables, list) or not tables or not all(isinstance(t, dict) for t in tables):
         raise ValueError(f"line: segments = {tables!r} is invalid: valid is a non-empty array of tables "
                          f"([[segments]])")
+    if len(tables) > SEGMENTS_MAX:
+        raise ValueError(f"line: segments holds {len(tables)} tables, more than the {SEGMENTS_MAX} segments of a "
+                         f"line")
     segs = []
     for k, t in enumerate(tables):
         where = f"line: segments[{k}]"
@@ -765,6 +770,9 @@ def line_from_dict(d: dict) -> Line:
         n = t.pop(REPEAT_KEY, 1)
         if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= SEGMENTS_MAX:
             raise ValueError(f"{where}: {REPEAT_KEY} = {n!r} is invalid: valid is an integer in [1, {SEGMENTS_MAX}]")
+        if len(segs) + n > SEGMENTS_MAX:  # (before the repeats are built: a small file may ask for 1e9)
+            raise ValueError(f"{where}: {REPEAT_KEY} = {n!r} is invalid: the line would have {len(segs) + n} "
+                             f"segments or more, valid is at most {SEGMENTS_MAX}")
         names = _seg_fields(cls)
         unknown = sorted(set(t) - set(names))
         if unknown:
@@ -795,7 +803,7 @@ def load_line(path) -> Line:
     from .io import InputError, read_toml
 
     name = os.fspath(path)
-    d = read_toml(name, "line file")
+    d = read_toml(name, "line file", max_bytes=LINE_FILE_MAX_BYTES)
     try:
         return line_from_dict(d)
     except ValueError as exc:

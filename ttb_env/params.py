@@ -592,12 +592,15 @@ def save_scenario(s: Scenario, path) -> None:
     atomic_write_text(path, tomli_w.dumps(scenario_to_dict(s)))
 
 
+SCENARIO_FILE_MAX_BYTES = 2**20  #: largest scenario file read [bytes] (a few tables of numbers: ~1 kB)
+
+
 def load_scenario(path) -> Scenario:
     """Read a scenario from a TOML file written by :func:`save_scenario` (or by hand); a missing, unreadable,
     malformed or invalid file raises ``ValueError`` (:class:`ttb_env.io.InputError`) naming the file."""
     from .io import read_toml
 
-    d = read_toml(path, "scenario file")
+    d = read_toml(path, "scenario file", max_bytes=SCENARIO_FILE_MAX_BYTES)
     try:
         return scenario_from_dict(d)
     except ValueError as exc:

@@ -63,6 +63,12 @@ def test_time_step_must_resolve_the_rail_excitation():
     ("[bridge]\nlb = 20000\nE = 29.43\n", r"BridgeParams\.lb = 20000"),
     ("bridge = 3\n", "bridge = 3 is invalid"),
     ("[bridge\n", "not a valid TOML file"),
+    # issue 34, point 9: values in other units than SI
+    ("[track]\nEI = 8600\n", r"TrackParams\.EI = 8600.0 is invalid: .*probably in other units"),  # kN m^2
+    ('[train.vehicle]\nkind = "car2"\nmass = 43.9\n',
+     r"RigidCarVehicle\.mass = 43.9 is invalid: valid range is \[1000, 200000\] \[kg\].*probably in other units"),
+    ('[train.vehicle]\nkind = "full"\nbody_mass = 47.8\n', r"FullCarVehicle\.body_mass = 47.8 .*other units"),
+    ("[track]\nkf = 131600\n", r"TrackParams\.kf = 131600.0 .*other units"),           # kN/m^2
 ])
 def test_bad_toml_is_refused_with_the_key(tmp_path, text, match):
     p = tmp_path / "case.toml"

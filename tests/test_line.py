@@ -124,7 +124,7 @@ def test_line_rules_named_in_errors():
     with pytest.raises(ValueError, match=r"Line.segments\[2\].length = 5.0 .*= 4.493 m\)"):
         Line((t, b, Track(5.0)))
     with pytest.raises(ValueError, match=r"Line.segments\[2\].length = 10.0"):  # a softer bed needs more
-        Line((t, b, Track(10.0, kf=1e5)))
+        Line((t, b, Track(10.0, kf=1e6)))
     with pytest.raises(ValueError, match=r"Line.length = 100020.0 is invalid: valid range is \(0, 100000\]"):
         Line((Track(5e4), b, Track(5e4)))
     for name, value in (("rail_EI", 0.0), ("rail_EI", 1e11), ("rail_mass", -1.0), ("rail_damping", -1.0)):
@@ -183,6 +183,11 @@ def test_hand_written_toml_and_rejections(tmp_path):
         '[[segments]]\nkind = "track"\nlength = -60\n': r"segments\[0\]: Track.length = -60.0 is invalid",
         "segments = 3\n": "segments = 3 is invalid",
         "not toml ==": "not a valid TOML file",
+        # issue 34, point 9: kN m^2 given as N m^2; a deck's mass in t/m
+        '[rail]\nEI = 8600\n[[segments]]\nkind = "track"\nlength = 60\n':
+            r"Line.rail_EI = 8600.0 is invalid: .*probably in other units",
+        '[[segments]]\nkind = "track"\nlength = 60\n[[segments]]\nkind = "bridge"\nlb = 24\nmass = 34\n':
+            r"segments\[1\]: Bridge.mass = 34.0 is invalid: .*probably in other units",
     }
     for text, pattern in cases.items():
         p.write_text(text)

@@ -41,7 +41,7 @@ def test_l0_too_short_for_eq3():
     with pytest.raises(ValueError, match=r"TrackParams.l0 = .*Eq. 3"):
         TrackParams(l0=0.9 * t.l0_min)
     with pytest.raises(ValueError, match=r"TrackParams.l0"):  # softer bed needs longer rail
-        TrackParams(kf=1e4, l0=40.0)
+        TrackParams(kf=1e6, l0=10.0)
 
 
 def test_time_step_must_resolve_highest_bridge_mode():

@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .params import (DT_MAX_FRACTION_OF_PERIOD, DT_MIN_STEPS_PER_RAIL_EXCITATION, V_MAX, WRONG_UNITS, BridgeParams,
-                     SolverParams, TrackParams, TrainParams, _fail, _finite, _nonneg, _positive)
+                     SolverParams, TrackParams, TrainParams, _fail, _finite, _nonneg, _plausible, _positive)
 
 __all__ = ["Track", "Bridge", "Line", "Placed", "Viaduct", "viaduct", "typical_span", "frequency_limits",
            "resonance_speeds", "en1991_damping_ratio", "l0_min", "line_to_dict", "line_from_dict", "save_line",
@@ -91,8 +91,8 @@ class Track:
 
     def __post_init__(self):
         _positive(self, "length", "m", L_MAX, WRONG_UNITS)
-        _positive(self, "kf", "N/m^2", 1e12, WRONG_UNITS)  # the bounds of TrackParams
-        _nonneg(self, "cf", "N s/m^2")
+        _plausible(self, "kf")
+        _plausible(self, "cf")
 
     @property
     def extent(self) -> float:
@@ -149,8 +149,8 @@ class Bridge:
             raise ValueError(msg) from None
         for name in ("lb", "E", "I", "mass", "damping"):
             object.__setattr__(self, name, getattr(p, name))
-        _positive(self, "kf", "N/m^2", 1e12, WRONG_UNITS)
-        _nonneg(self, "cf", "N s/m^2")
+        _plausible(self, "kf")
+        _plausible(self, "cf")
         _nonneg(self, "gap", "m", GAP_MAX)
 
     @property
@@ -391,9 +391,8 @@ class Line:
         for k, s in enumerate(segs):
             if not isinstance(s, (Track, Bridge)):
                 _fail("Line", f"segments[{k}]", s, "a Track or a Bridge")
-        _positive(self, "rail_EI", "N m^2", 1e10, WRONG_UNITS)  # the bounds of TrackParams
-        _positive(self, "rail_mass", "kg/m", 1e5, WRONG_UNITS)
-        _nonneg(self, "rail_damping", "N s/m^2")
+        for name in ("rail_EI", "rail_mass", "rail_damping"):
+            _plausible(self, name)
         if not isinstance(self.name, str):
             _fail("Line", "name", self.name, "a string")
         for k in (0, len(segs) - 1):

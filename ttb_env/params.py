@@ -77,6 +77,42 @@ WRONG_UNITS = " (a value beyond it is probably in other units than SI)"
 V_MAX = 300.0  #: highest train speed accepted [m/s] (1080 km/h; the wheel-rail record is 160 m/s)
 
 
+#: Bounds ``(low, high, unit)`` [SI] that a real railway cannot be outside of (issue 34, point 9): a value
+#: beyond one is a unit error (e.g. rail EI = 8600, kN m^2 given as N m^2; a car mass of 43.9, tonnes
+#: given as kg), refused with :data:`WRONG_UNITS`.  Track and bed values are of both rails together.
+PLAUSIBLE = {
+    "rail_EI": (1e5, 1e10, "N m^2"),        # two rails of 30-75 kg/m: 2e6-1.3e7
+    "rail_mass": (10.0, 1e5, "kg/m"),       # two rails: 60-150 (with sleepers lumped: ~1e3)
+    "rail_damping": (0.0, 1e9, "N s/m^2"),
+    "kf": (1e6, 1e12, "N/m^2"),             # rail pads and ballast: 2e7-1e9
+    "cf": (0.0, 1e9, "N s/m^2"),            # 1e4-1e6
+    "bridge_lb": (1.0, 500.0, "m"),         # culverts to the longest simply supported spans (~100 m)
+    "bridge_E": (1e8, 1e13, "Pa"),          # timber 1e10, concrete 3e10, steel 2.1e11
+    "bridge_I": (1e-4, 1e3, "m^4"),
+    "bridge_mass": (1e3, 1e7, "kg/m"),      # 5-50 t/m
+    "bridge_damping": (0.0, 1e9, "N s/m^2"),
+    "car_mass": (1e3, 2e5, "kg"),           # a car body (or the sprung mass over an axle): 10-90 t
+    "car_pitch_inertia": (1e4, 1e8, "kg m^2"),  # 1e6-4e6
+    "bogie_mass": (100.0, 5e4, "kg"),       # 2-8 t
+    "bogie_pitch_inertia": (10.0, 1e5, "kg m^2"),  # 1e3-5e3
+    "axle_mass": (0.0, 1e4, "kg"),          # a wheelset: 1-2.5 t (0: massless)
+    "car_length": (0.5, 50.0, "m"),         # bogie distance, axle spacing: 2-20 m
+    "wheelbase": (0.5, 10.0, "m"),          # 1.8-3 m
+    "stiffness": (1e3, 1e9, "N/m"),         # suspension stages: 1e5-1e7
+    "damping": (0.0, 1e8, "N s/m"),         # 1e3-1e5
+}
+
+
+def _plausible(obj, name, key=None):
+    """Field ``name`` of ``obj`` in the bounds ``PLAUSIBLE[key or name]``, else a "probably in other units" error."""
+    lo, hi, unit = PLAUSIBLE[key or name]
+    owner = type(obj).__name__
+    v = _finite(owner, name, getattr(obj, name))
+    if not lo <= v <= hi:
+        _fail(owner, name, v, f"[{lo:g}, {hi:g}] [{unit}]{WRONG_UNITS}")
+    object.__setattr__(obj, name, v)
+
+
 def check_memory(what: str, n_bytes: float) -> None:
     """Refuse, before allocating, a model whose arrays would need more than half this machine's memory."""
     try:
@@ -122,12 +158,8 @@ class BridgeParams:
     damping: float = 0.0
 
     def __post_init__(self):
-        for name, unit, hi in (("lb", "m", 500.0), ("I", "m^4", 1e3), ("mass", "kg/m", 1e7)):
-            _positive(self, name, unit, hi, WRONG_UNITS)
-        _positive(self, "E", "Pa", 1e13, WRONG_UNITS)
-        if self.E < 1e8:
-            _fail("BridgeParams", "E", self.E, f"[1e+08, 1e+13] [Pa]{WRONG_UNITS}")
-        _nonneg(self, "damping", "N s/m^2")
+        for name in ("lb", "E", "I", "mass", "damping"):
+            _plausible(self, name, "bridge_" + name)
 
     @property
     def EI(self) -> float:
@@ -172,11 +204,10 @@ class TrackParams:
     l0: float = 40.0
 
     def __post_init__(self):
-        for name, unit, hi in (("EI", "N m^2", 1e10), ("mass", "kg/m", 1e5), ("kf", "N/m^2", 1e12),
-                               ("l0", "m", 1e4)):
-            _positive(self, name, unit, hi, WRONG_UNITS)
-        _nonneg(self, "damping", "N s/m^2")
-        _nonneg(self, "cf", "N s/m^2")
+        for name, key in (("EI", "rail_EI"), ("mass", "rail_mass"), ("damping", "rail_damping"), ("kf", "kf"),
+                          ("cf", "cf")):
+            _plausible(self, name, key)
+        _positive(self, "l0", "m", 1e4, WRONG_UNITS)
         if self.l0 < self.l0_min:
             _fail("TrackParams", "l0", self.l0,
                   f"[{self.l0_min:.4g}, inf) [m] (Eq. 3: l0 >= 2 pi (4 EI / kf)^(1/4))")
@@ -219,10 +250,8 @@ class SprungMassVehicle:
     kind: str = field(default="sprung", init=False)
 
     def __post_init__(self):
-        _positive(self, "mv", "kg")
-        _positive(self, "kv", "N/m")
-        _nonneg(self, "cv", "N s/m")
-        _nonneg(self, "axle_mass", "kg")
+        for name, key in (("mv", "car_mass"), ("kv", "stiffness"), ("cv", "damping"), ("axle_mass", "axle_mass")):
+            _plausible(self, name, key)
         _check_offsets(self)
 
     @property
@@ -268,12 +297,9 @@ class RigidCarVehicle:
     kind: str = field(default="car2", init=False)
 
     def __post_init__(self):
-        _positive(self, "mass", "kg")
-        _positive(self, "pitch_inertia", "kg m^2")
-        _positive(self, "kv", "N/m")
-        _nonneg(self, "cv", "N s/m")
-        _positive(self, "lv", "m")
-        _nonneg(self, "axle_mass", "kg")
+        for name, key in (("mass", "car_mass"), ("pitch_inertia", "car_pitch_inertia"), ("kv", "stiffness"),
+                          ("cv", "damping"), ("lv", "car_length"), ("axle_mass", "axle_mass")):
+            _plausible(self, name, key)
 
     @property
     def axle_offsets(self) -> tuple:
@@ -323,12 +349,11 @@ class FullCarVehicle:
     kind: str = field(default="full", init=False)
 
     def __post_init__(self):
-        for name, unit in (("body_mass", "kg"), ("body_pitch_inertia", "kg m^2"), ("bogie_mass", "kg"),
-                           ("bogie_pitch_inertia", "kg m^2"), ("bogie_distance", "m"), ("wheelbase", "m"),
-                           ("kp", "N/m"), ("ks", "N/m")):
-            _positive(self, name, unit)
-        for name, unit in (("axle_mass", "kg"), ("cp", "N s/m"), ("cs", "N s/m")):
-            _nonneg(self, name, unit)
+        for name, key in (("body_mass", "car_mass"), ("body_pitch_inertia", "car_pitch_inertia"),
+                          ("bogie_mass", "bogie_mass"), ("bogie_pitch_inertia", "bogie_pitch_inertia"),
+                          ("bogie_distance", "car_length"), ("wheelbase", "wheelbase"), ("axle_mass", "axle_mass"),
+                          ("kp", "stiffness"), ("ks", "stiffness"), ("cp", "damping"), ("cs", "damping")):
+            _plausible(self, name, key)
         if self.wheelbase >= self.bogie_distance:
             _fail("FullCarVehicle", "wheelbase", self.wheelbase, f"(0, bogie_distance={self.bogie_distance}) [m]")
 

@@ -239,7 +239,7 @@ def main(argv=None):
         except Exception:  # noqa: BLE001 - counted and printed
             counts["internal errors"] += 1
             per_id[env_id][2] += 1
-            problems.append(f"{where}: internal error\n{traceback.format_exc()}")
+            messages.append(f"{where}: internal error\n{traceback.format_exc()}")
         counts["problems"] += len(problems)
         messages += problems[:3]
     dt = time.perf_counter() - t0

@@ -95,6 +95,7 @@ def test_bad_toml_is_refused_with_the_key(tmp_path, text, match):
     ({"irregularity_scale": 1e300}, "irregularity_scale"),
     ({"w_pitch": 1e300}, "w_pitch"),
     ({"safety_penalty": 1e300}, "safety_penalty"),
+    ({"vehicle_spacing": (1.0, 2.0)}, "spacing"),          # was a TypeError (benchmarks/stress_envs.py)
 ])
 def test_bad_env_configuration_is_refused_at_construction(kwargs, name):
     with pytest.raises(ValueError, match=rf"{name} = .* is invalid"):

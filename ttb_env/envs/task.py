@@ -91,7 +91,7 @@ class Task:
                              f"(a FullCarVehicle or RigidCarVehicle, or one of their presets)")
         if spacing is None:
             raise ValueError("vehicle_spacing = None is invalid for a vehicle object: give the spacing [m]")
-        train = TrainParams(veh, cfg["n_vehicles"], float(spacing))
+        train = TrainParams(veh, cfg["n_vehicles"], spacing)  # (validated there, naming TrainParams.spacing)
         lo, hi = _pair("speed_range", cfg["speed_range"], 0.0)
         if not V_MIN <= lo <= hi <= V_MAX:
             _bad("speed_range", cfg["speed_range"], f"{V_MIN:g} <= v_min <= v_max <= {V_MAX:g} [m/s]")

@@ -161,3 +161,20 @@ def test_a_passage_too_long_for_memory_is_refused_before_it_runs():
 
     with pytest.raises(ValueError, match=r"a passage at speed = 1e-06 m/s \(214000000000 steps .* GiB"):
         simulate(paper_car().replace(speed=1e-6))
+
+
+def test_a_slow_reset_option_is_refused_before_its_records_are_allocated(monkeypatch):
+    """Issue 34, point 3: the memory check on every allocation a parameter sizes, here the longer records of a
+    reset at a speed below ``speed_range``; refused before any state changes (the env resets afterwards)."""
+    import ttb_env.params as P
+    from ttb_env.envs.core import EnvCore
+
+    env = gym.make(ID, speed_range=(80.0, 90.0))
+    env.reset(seed=0)
+    need = EnvCore.bytes_per_env(env.unwrapped.task)
+    pages = int(4 * need) // 4096  # a machine of ~4x one env: the env fits, 80x its records at 1 m/s do not
+    monkeypatch.setattr(P.os, "sysconf", lambda name: 4096 if name == "SC_PAGE_SIZE" else pages)
+    with pytest.raises(ValueError, match=r"options\['speed'\] = 1.0 m/s \(\d+ solver steps an episode\) needs about"):
+        env.reset(seed=1, options={"speed": 1.0})
+    obs, _ = env.reset(seed=0)
+    assert np.isfinite(env.step(env.action_space.sample())[0]).all() and env.unwrapped.speed >= 80.0

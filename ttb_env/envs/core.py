@@ -263,10 +263,16 @@ class EnvCore:
         t = self.task
         vs = [v for v, _, _ in draws]  # (floats)
         speeds = np.array(vs)
+        n_steps = np.array([t.episode_steps(v) for v in vs])
+        n_tot = n_steps * t.n_sub + 1
+        grow = int(n_tot.max()) > self.E.rec_az.shape[1]  # a speed below speed_range (reset option): longer records
+        if grow:  # (checked before any state changes)
+            per_step = sum(a.shape[0] * a.shape[2] for a in (self.E.rec_az, self.E.rec_deck))  # (floats a step)
+            check_memory(f"options['speed'] = {min(vs)!r} m/s ({int(n_tot.max())} solver steps an episode)",
+                         8.0 * int(n_tot.max()) * per_step)
         self.speed[idx] = speeds
-        self.n_steps_episode[idx] = [t.episode_steps(v) for v in vs]
-        n_tot = self.n_steps_episode[idx] * t.n_sub + 1
-        if int(n_tot.max()) > self.E.rec_az.shape[1]:  # a speed below speed_range (reset option): longer records
+        self.n_steps_episode[idx] = n_steps
+        if grow:
             self._grow_records(int(n_tot.max()))
         if self._preview_samples(min(vs)) > self.E.pv_buf.shape[1]:  # and a longer preview record
             self._grow_records(self.E.rec_az.shape[1], self._preview_samples(min(vs)))

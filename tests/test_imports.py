@@ -11,7 +11,7 @@ is not an edge (a package whose ``__init__`` imports its own submodules is not a
 outside packages (``benchmarks/*.py``) import their siblings by bare name, as ``sys.path[0]`` is
 their folder.
 
-Layers (lower never imports higher): base (``params``, ``io``, ``seeds``, ``comfort``, ``sperling``, ``jit``)
+Layers (lower never imports higher): base (``params``, ``io``, ``seeds``, ``comfort``, ``sperling``, ``jit``, ``blas``)
 -> physics -> solver -> envs (with ``rollout``) -> benchmark, studies, cli -> agents and the
 scripts (``train.py``, ``evaluate.py``, ``benchmarks/``).
 """
@@ -30,8 +30,8 @@ SCRIPT_DIRS = ("benchmarks",)
 #: (layer, module prefixes), lowest first; the package facades ``ttb_env`` and ``agents`` are
 #: outside the layering
 LAYERS = (
-    (0, ("ttb_env.params", "ttb_env.io", "ttb_env.seeds", "ttb_env.comfort", "ttb_env.jit", "ttb_env.line",
-         "ttb_env.ride_comfort", "ttb_env.sperling")),
+    (0, ("ttb_env.params", "ttb_env.io", "ttb_env.seeds", "ttb_env.comfort", "ttb_env.jit", "ttb_env.blas",
+         "ttb_env.line", "ttb_env.ride_comfort", "ttb_env.sperling")),
     (1, ("ttb_env.physics",)),
     (2, ("ttb_env.solver",)),
     (3, ("ttb_env.envs", "ttb_env.rollout")),

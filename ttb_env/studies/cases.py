@@ -77,8 +77,8 @@ class Case:
         if self.variant == "no-bridge":
             bridge = _numerical_device(bridge, E=bridge.E * NOBRIDGE_FACTOR, mass=bridge.mass * NOBRIDGE_FACTOR)
         elif self.variant == "no-track":
-            track = dataclasses.replace(track, EI=track.EI * NOTRACK_SCALE, mass=track.mass * NOTRACK_SCALE,
-                                        kf=NOTRACK_KF)
+            track = _numerical_device(track, EI=track.EI * NOTRACK_SCALE, mass=track.mass * NOTRACK_SCALE,
+                                      kf=NOTRACK_KF)
         return sc.replace(bridge=bridge, track=track, speed=self.speed)
 
     @property
@@ -98,7 +98,8 @@ class Case:
 def _numerical_device(params, **changes):
     """A copy of ``params`` with ``changes`` set past the physical bounds of :mod:`ttb_env.params`: the
     ``no-bridge`` variant's bridge (``E`` and mass x ``NOBRIDGE_FACTOR``) is a numerical device for a
-    rigid base, not a structure, and would be refused as a value in wrong units (e.g. mass <= 1e7 kg/m).
+    rigid base, not a structure, and would be refused as a value in wrong units (e.g. mass <= 1e7 kg/m);
+    so is the ``no-track`` variant's rail (``EI``, mass x ``NOTRACK_SCALE``: below ``PLAUSIBLE``'s rails).
     The fields are positive and finite; every other check (frequencies, time step) still applies."""
     out = dataclasses.replace(params)
     for k, v in changes.items():

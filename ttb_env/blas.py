@@ -19,7 +19,7 @@ from threadpoolctl import ThreadpoolController
 @functools.lru_cache(maxsize=1)
 def _controller() -> ThreadpoolController:
     """The BLAS libraries loaded (numpy's, which computes the integrals' products), found once: a new
-    controller scans every loaded library (~0.3-2 ms), a limit through this one costs ~10 us."""
+    controller scans every loaded library, far dearer than a limit set through this one."""
     return ThreadpoolController()
 
 

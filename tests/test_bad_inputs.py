@@ -63,6 +63,12 @@ def test_time_step_must_resolve_the_rail_excitation():
     ("[bridge]\nlb = 20000\nE = 29.43\n", r"BridgeParams\.lb = 20000"),
     ("bridge = 3\n", "bridge = 3 is invalid"),
     ("[bridge\n", "not a valid TOML file"),
+    # issue 34, point 9: values in other units than SI
+    ("[track]\nEI = 8600\n", r"TrackParams\.EI = 8600.0 is invalid: .*probably in other units"),  # kN m^2
+    ('[train.vehicle]\nkind = "car2"\nmass = 43.9\n',
+     r"RigidCarVehicle\.mass = 43.9 is invalid: valid range is \[1000, 200000\] \[kg\].*probably in other units"),
+    ('[train.vehicle]\nkind = "full"\nbody_mass = 47.8\n', r"FullCarVehicle\.body_mass = 47.8 .*other units"),
+    ("[track]\nkf = 131600\n", r"TrackParams\.kf = 131600.0 .*other units"),           # kN/m^2
 ])
 def test_bad_toml_is_refused_with_the_key(tmp_path, text, match):
     p = tmp_path / "case.toml"
@@ -81,6 +87,15 @@ def test_bad_toml_is_refused_with_the_key(tmp_path, text, match):
     ({"n_vehicles": 10**6}, "n_vehicles"),
     ({"mr": 100000}, "mr"),
     ({"approach_length": True}, "approach_length"),
+    # issue 34, point 3: inside the old ranges, but over- or underflowing (or a unit error)
+    ({"a_ref": 1e-300}, "a_ref"),                          # was a ZeroDivisionError at the first step
+    ({"stroke_limit": 1e-300}, "stroke_limit"),            # was an infinite observation at reset
+    ({"irregularity_band": (1e-9, 1e9)}, "irregularity_band"),  # was a MemoryError for 35.7 TiB
+    ({"irregularity_band": (5.0, 5.0)}, "irregularity_band"),   # was an error of the profile at reset
+    ({"irregularity_scale": 1e300}, "irregularity_scale"),
+    ({"w_pitch": 1e300}, "w_pitch"),
+    ({"safety_penalty": 1e300}, "safety_penalty"),
+    ({"vehicle_spacing": (1.0, 2.0)}, "spacing"),          # was a TypeError (benchmarks/stress_envs.py)
 ])
 def test_bad_env_configuration_is_refused_at_construction(kwargs, name):
     with pytest.raises(ValueError, match=rf"{name} = .* is invalid"):
@@ -138,3 +153,28 @@ def test_bad_actions_and_stepping_past_the_end(backend):
         env.step(np.zeros(n))
     env.reset(seed=1)
     env.step(np.zeros(n))   # a new episode steps again
+
+
+def test_a_passage_too_long_for_memory_is_refused_before_it_runs():
+    """Issue 34, point 3: ``ttb simulate --speed 1e-6`` was a numpy MemoryError (2.1e11 steps)."""
+    from ttb_env.solver.passage import simulate
+
+    with pytest.raises(ValueError, match=r"a passage at speed = 1e-06 m/s \(214000000000 steps .* GiB"):
+        simulate(paper_car().replace(speed=1e-6))
+
+
+def test_a_slow_reset_option_is_refused_before_its_records_are_allocated(monkeypatch):
+    """Issue 34, point 3: the memory check on every allocation a parameter sizes, here the longer records of a
+    reset at a speed below ``speed_range``; refused before any state changes (the env resets afterwards)."""
+    import ttb_env.params as P
+    from ttb_env.envs.core import EnvCore
+
+    env = gym.make(ID, speed_range=(80.0, 90.0))
+    env.reset(seed=0)
+    need = EnvCore.bytes_per_env(env.unwrapped.task)
+    pages = int(4 * need) // 4096  # a machine of ~4x one env: the env fits, 80x its records at 1 m/s do not
+    monkeypatch.setattr(P.os, "sysconf", lambda name: 4096 if name == "SC_PAGE_SIZE" else pages)
+    with pytest.raises(ValueError, match=r"options\['speed'\] = 1.0 m/s \(\d+ solver steps an episode\) needs about"):
+        env.reset(seed=1, options={"speed": 1.0})
+    obs, _ = env.reset(seed=0)
+    assert np.isfinite(env.step(env.action_space.sample())[0]).all() and env.unwrapped.speed >= 80.0

@@ -124,7 +124,7 @@ def test_line_rules_named_in_errors():
     with pytest.raises(ValueError, match=r"Line.segments\[2\].length = 5.0 .*= 4.493 m\)"):
         Line((t, b, Track(5.0)))
     with pytest.raises(ValueError, match=r"Line.segments\[2\].length = 10.0"):  # a softer bed needs more
-        Line((t, b, Track(10.0, kf=1e5)))
+        Line((t, b, Track(10.0, kf=1e6)))
     with pytest.raises(ValueError, match=r"Line.length = 100020.0 is invalid: valid range is \(0, 100000\]"):
         Line((Track(5e4), b, Track(5e4)))
     for name, value in (("rail_EI", 0.0), ("rail_EI", 1e11), ("rail_mass", -1.0), ("rail_damping", -1.0)):
@@ -183,6 +183,11 @@ def test_hand_written_toml_and_rejections(tmp_path):
         '[[segments]]\nkind = "track"\nlength = -60\n': r"segments\[0\]: Track.length = -60.0 is invalid",
         "segments = 3\n": "segments = 3 is invalid",
         "not toml ==": "not a valid TOML file",
+        # issue 34, point 9: kN m^2 given as N m^2; a deck's mass in t/m
+        '[rail]\nEI = 8600\n[[segments]]\nkind = "track"\nlength = 60\n':
+            r"Line.rail_EI = 8600.0 is invalid: .*probably in other units",
+        '[[segments]]\nkind = "track"\nlength = 60\n[[segments]]\nkind = "bridge"\nlb = 24\nmass = 34\n':
+            r"segments\[1\]: Bridge.mass = 34.0 is invalid: .*probably in other units",
     }
     for text, pattern in cases.items():
         p.write_text(text)
@@ -256,3 +261,27 @@ def test_paper_preset_is_todays_default_env_geometry():
     assert (p.x_start, p.x_end) == (sc.track.l0, sc.track.l0 + sc.bridge.lb)  # paper x = line x - l0
     with pytest.raises(ValueError, match="single-span model"):
         LINE_PRESETS["default"].as_single_span()
+
+
+def test_a_small_line_file_cannot_build_a_huge_line(tmp_path, monkeypatch):
+    """Issue 34, point 4: 6 000 tables of repeat = 100000 (348 KB) reached 4.9 GB before the segment limit was
+    checked; the repeats are now counted before they are built, the tables and the file's size before parsing."""
+    import tracemalloc
+
+    import ttb_env.line as L
+
+    p = tmp_path / "huge.toml"
+    p.write_text('[[segments]]\nkind = "track"\nrepeat = 100000\nlength = 60\n' * 6000)
+    tracemalloc.start()
+    with pytest.raises(InputError, match=r"segments\[1\]: repeat = 100000 is invalid: the line would have 200000 "
+                                         r"segments or more, valid is at most 100000"):
+        load_line(p)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 100 * 2**20  # (the parsed tables, ~10 MB; not 6e8 segments)
+    p.write_text('[[segments]]\nkind = "track"\nlength = 60\n' * (L.SEGMENTS_MAX + 1))
+    with pytest.raises(InputError, match=r"segments holds 100001 tables, more than the 100000 segments"):
+        load_line(p)
+    monkeypatch.setattr(L, "LINE_FILE_MAX_BYTES", 1000)
+    with pytest.raises(InputError, match=r"line file .* is \d+ bytes, more than the 1000 valid"):
+        load_line(p)

@@ -156,12 +156,13 @@ class EnvCore:
     @staticmethod
     def bytes_per_env(task) -> float:
         """Estimated memory of one env [bytes]: records, state and histories, vehicle blocks, irregularity
-        table (its visited range at the finest spacing of the spectra, 1 m / 40), track survey, observation."""
+        table (its visited range at the spacing lambda_min / 40 of the band's shortest wave), track survey,
+        observation."""
         vm, n_sub = task.vehicle_model, task.n_sub
         n = task.n_state
         n_rec = task.episode_steps(task.speed_range[0]) * n_sub + 1
         lo, hi = task.visit_range(task.speed_range[1])
-        n_irr = (hi - lo) * 40.0 + 200
+        n_irr = (hi - lo) * 40.0 / task.irr_band[0] + 200
         blocks = task.Nv * (13 * vm.n_i ** 2 + 8 * vm.n_i * vm.n_a + 4 * vm.n_a ** 2)
         n_rows = task.deck_rows()[0].shape[1]
         n_survey = task.track_grid[2] if task.track_k else 0
@@ -273,10 +274,16 @@ class EnvCore:
         t = self.task
         vs = [v for v, _, _ in draws]  # (floats)
         speeds = np.array(vs)
+        n_steps = np.array([t.episode_steps(v) for v in vs])
+        n_tot = n_steps * t.n_sub + 1
+        grow = int(n_tot.max()) > self.E.rec_az.shape[1]  # a speed below speed_range (reset option): longer records
+        if grow:  # (checked before any state changes)
+            per_step = sum(a.shape[0] * a.shape[2] for a in (self.E.rec_az, self.E.rec_deck))  # (floats a step)
+            check_memory(f"options['speed'] = {min(vs)!r} m/s ({int(n_tot.max())} solver steps an episode)",
+                         8.0 * int(n_tot.max()) * per_step)
         self.speed[idx] = speeds
-        self.n_steps_episode[idx] = [t.episode_steps(v) for v in vs]
-        n_tot = self.n_steps_episode[idx] * t.n_sub + 1
-        if int(n_tot.max()) > self.E.rec_az.shape[1]:  # a speed below speed_range (reset option): longer records
+        self.n_steps_episode[idx] = n_steps
+        if grow:
             self._grow_records(int(n_tot.max()))
         if self._preview_samples(min(vs)) > self.E.pv_buf.shape[1]:  # and a longer preview record
             self._grow_records(self.E.rec_az.shape[1], self._preview_samples(min(vs)))

@@ -276,7 +276,7 @@ def test_gap_closed_is_the_paired_share_of_the_gap():
     half = [{"scenario": s, "a_w": a} for s, a in (("a", 0.95), ("b", 1.9), ("c", 0.0))]
     g = gap_closed(half, sky, ceil)
     assert g["n"] == 2 and g["gap_closed"][0] == pytest.approx(0.5)
-    assert g["gap_closed"][1] <= 0.5 <= g["gap_closed"][2]
+    assert g["gap_closed"][1] == pytest.approx(0.5) == g["gap_closed"][2]  # (each scenario closes half)
     assert gap_closed(ceil, sky, ceil)["gap_closed"][0] == pytest.approx(1.0)
     assert gap_closed(sky, sky, ceil)["gap_closed"][0] == 0.0
     worse = [{"scenario": s, "a_w": a} for s, a in (("a", 1.1), ("b", 2.2))]

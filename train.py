@@ -211,7 +211,21 @@ def check_heavy(a, plan) -> None:
         if not ok:
             raise InputError(f"noise_std = {std!r} is invalid: valid range is (0, inf)")
     env = make_checked_env(a.env, plan.env_kwargs)
+    check_buffer_memory(plan.hp, env.observation_space.shape[0], env.action_space.shape[0])
     env.close()
+
+
+def check_buffer_memory(hp, n_obs, n_act) -> None:
+    """Refuse a replay buffer that cannot be allocated (``buffer_size`` transitions of float32 observations,
+    next observations, actions, reward, done and timeout), before the model is built."""
+    from ttb_env.params import check_memory
+
+    n = hp.get("buffer_size")
+    if n is not None:
+        try:
+            check_memory(f"--hyperparams buffer_size = {n!r}", float(n) * (2 * n_obs + n_act + 3) * 4.0)
+        except ValueError as e:
+            raise InputError(str(e)) from None
 
 
 def make_env(env_id, n_envs, seed, env_kwargs, norm_kwargs, residual=None):

@@ -201,6 +201,14 @@ def test_train_env_config_errors_name_the_option(tmp_path):
         assert "ConnectionResetError" not in line and "EOFError" not in line
 
 
+def test_a_replay_buffer_too_large_for_memory_is_refused_before_the_model(tmp_path):
+    """(Not with --preset smoke, whose own buffer_size replaces the option's.)"""
+    r = _script(ROOT / "train.py", "--out", tmp_path / "run", "--algo", "sac", "--timesteps", "100",
+                "--hyperparams", "buffer_size:100000000000")
+    _one_line_error(r, "train.py", "buffer_size", "GiB")
+    assert not (tmp_path / "run" / "checkpoint").exists()
+
+
 @pytest.mark.parametrize("argv, names", [
     (["passive", "--episodes", "0"], ["--episodes", ">= 1"]),
     (["passive", "--seed0", "-1"], ["--seed0"]),

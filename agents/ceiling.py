@@ -309,6 +309,74 @@ def study_one(variant: str, scenario: str, suite: str = "standard-v1", seed: int
             "gain_pct": 100.0 * (1.0 - a_w / ref["a_w"])}
 
 
+def study_table(rows) -> str:
+    """Markdown: each variant's a_w gain over skyhook [%] per scenario, their mean with a 95 % bootstrap CI over
+    the scenarios (paired), and the planner's cost."""
+    from ttb_env.benchmark.runner import bootstrap_ci, fmt_ci
+
+    scen = list(dict.fromkeys(r["scenario"] for r in rows))
+    by = {}
+    for r in rows:
+        by.setdefault(r["variant"], {})[r["scenario"]] = r
+    head = "| variant | " + " | ".join(f"`{s}`" for s in scen) + " | mean [95 % CI] | sub-env steps per env step |"
+    out = [head, "|---|" + "---|" * (len(scen) + 2)]
+    for v in [v for v in VARIANTS if v in by]:
+        d = by[v]
+        gains = [d[s]["gain_pct"] for s in scen if s in d]
+        ratio = sum(d[s]["planner_steps"] for s in d) / max(1, sum(d[s]["env_steps"] for s in d))
+        cells = [f"{d[s]['gain_pct']:+.2f} %" if s in d else "—" for s in scen]
+        out.append(f"| {v} | " + " | ".join(cells) + f" | {fmt_ci(bootstrap_ci(gains), 3)} % | {ratio:.0f} |")
+    return "\n".join(out) + "\n"
+
+
+def study_figures(rows, out_dir) -> list:
+    """The headroom study's figures (written atomically): ``ceiling_convergence.png`` (the gain of the planner's
+    settings against skyhook, per scenario) and ``ceiling_preview.png`` (the gain against the preview distance)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from pathlib import Path
+
+    from ttb_env.io import atomic_save
+
+    out_dir = Path(out_dir)
+    scen = list(dict.fromkeys(r["scenario"] for r in rows))
+    by = {(r["variant"], r["scenario"]): r["gain_pct"] for r in rows}
+    files = []
+    conv = [v for v in ("base", "samples-x2", "horizon-x2", "all-dampers") if any(k[0] == v for k in by)]
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for j, s in enumerate(scen):
+        ax.bar(np.arange(len(conv)) + 0.8 * (j / len(scen) - 0.4), [by.get((v, s), np.nan) for v in conv],
+               0.8 / len(scen), label=s)
+    ax.set_xticks(range(len(conv)), conv)
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_ylabel("a_w below skyhook [%]")
+    ax.set_title("Clairvoyant ceiling: its settings (base: 16 samples, 2 iterations, 1 s + 0.5 s tail)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    files.append(atomic_save(out_dir / "ceiling_convergence.png", lambda f: fig.savefig(f, dpi=110, format="png")))
+    plt.close(fig)
+    dist = sorted({float(v.split("-")[1][:-1]) for v, _ in by if v.startswith("preview-")})
+    if dist:
+        fig, ax = plt.subplots(figsize=(6, 3.6))
+        xs = dist + [400.0]
+        for s in scen:
+            ys = [by.get((f"preview-{d:g}m", s), np.nan) for d in dist] + [by.get(("base", s), np.nan)]
+            ax.plot(xs, ys, "o-", label=s)
+        ax.set_xticks(xs, [f"{d:g}" for d in dist] + ["all"])
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_xlabel("track known ahead of the front axle, D [m]")
+        ax.set_ylabel("a_w below skyhook [%]")
+        ax.set_title("What preview is worth to the secondary dampers")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        files.append(atomic_save(out_dir / "ceiling_preview.png", lambda f: fig.savefig(f, dpi=110, format="png")))
+        plt.close(fig)
+    return files
+
+
 def _main(argv=None):
     import argparse
     import json
@@ -322,6 +390,8 @@ def _main(argv=None):
     ap.add_argument("--scenarios", nargs="+", default=list(STUDY_SCENARIOS))
     ap.add_argument("--out", default="results/ceiling_study.jsonl")
     ap.add_argument("--n-jobs", type=int, default=1)
+    ap.add_argument("--figures", default=None, metavar="DIR",
+                    help="afterwards, draw the study's figures into DIR and print its table")
     args = ap.parse_args(argv)
     from pathlib import Path
 
@@ -336,6 +406,10 @@ def _main(argv=None):
         atomic_write_text(path, "".join(json.dumps(r) + "\n" for r in rows))
         print(f"{res['variant']:>14} {res['scenario']:>28}: a_w {res['a_w']:.5f} vs skyhook {res['skyhook_a_w']:.5f} "
               f"({res['gain_pct']:+.2f} %), {res['wall_s']:.0f} s", flush=True)
+    if args.figures:
+        for f in study_figures(rows, args.figures):
+            print(f"wrote {f}")
+        print(study_table(rows))
 
 
 if __name__ == "__main__":

@@ -131,7 +131,7 @@ def prepare(a) -> SimpleNamespace:
     residual = _residual_option(a)
     oracle_grid(a.oracle_grid)
     hp, n_envs, n_timesteps, norm_kwargs, noise = split_hyperparams(
-        {**load_hyperparams(a.algo, a.env), **parse_hyperparams(a.hyperparams)})
+        {**load_hyperparams(a.algo, a.env, residual is not None), **parse_hyperparams(a.hyperparams)})
     if a.preset == "smoke":
         n_timesteps = 600
         hp.update({k: v for k, v in {"n_steps": 64, "batch_size": 32, "learning_starts": 100,

@@ -189,7 +189,8 @@ def objective(trial, cfg: dict) -> float:
     from agents.sb3 import load_hyperparams
     from ttb_env.io import atomic_write_text
 
-    n_envs = cfg["n_envs"] or int(load_hyperparams(cfg["algo"], cfg["env"]).get("n_envs", 1))
+    entry = load_hyperparams(cfg["algo"], cfg["env"], cfg["residual"] is not None)
+    n_envs = cfg["n_envs"] or int(entry.get("n_envs", 1))
     hp, scale = sample(trial, cfg["algo"], cfg["residual"] is not None, n_envs)
     folder = Path(cfg["out"]) / f"trial-{trial.number:04d}"
     a = train.build_parser().parse_args(_train_args(cfg, hp, scale, folder))
@@ -280,7 +281,7 @@ def report(cfg: dict) -> str:
     """Write ``trials.csv`` and ``best.yml`` (atomically) and return a summary table of the best trials."""
     from optuna.trial import TrialState
 
-    from agents.sb3 import load_hyperparams
+    from agents.sb3 import RESIDUAL_KEY, load_hyperparams
     from ttb_env.io import atomic_write_text
 
     study = _study(cfg)
@@ -300,7 +301,7 @@ def report(cfg: dict) -> str:
     best = complete[0]
     import yaml
 
-    entry = dict(load_hyperparams(cfg["algo"], cfg["env"]))
+    entry = dict(load_hyperparams(cfg["algo"], cfg["env"], cfg["residual"] is not None))
     entry.update({k: _plain(v) for k, v in best.user_attrs["hyperparams"].items()})
     entry["n_timesteps"] = float(cfg["timesteps"])
     head = (f"# tune.py: study {cfg['study']}, trial {best.number} of {len(trials)}: validation a_w "
@@ -308,7 +309,8 @@ def report(cfg: dict) -> str:
                                          if "vs_skyhook_pct" in best.user_attrs else "")
             + (f"; train.py --residual {cfg['residual']} --residual-scale {best.user_attrs['residual_scale']}"
                if "residual_scale" in best.user_attrs else "") + "\n")
-    atomic_write_text(out / "best.yml", head + yaml.safe_dump({cfg["env"]: entry}, sort_keys=False))
+    atomic_write_text(out / "best.yml", head + yaml.safe_dump({cfg["env"] + (RESIDUAL_KEY if cfg["residual"] else ""): entry},
+                                                             sort_keys=False))
     lines = [f"study {cfg['study']}: {len(complete)} complete, "
              f"{sum(t.state == TrialState.PRUNED for t in trials)} pruned; best (validation seeds 900-909):",
              "| trial | a_w [m/s²] | vs skyhook | wall [s] | parameters |", "|---|---|---|---|---|"]

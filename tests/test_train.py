@@ -208,3 +208,30 @@ def test_train_env_config_errors_name_the_option(tmp_path):
 ])
 def test_evaluate_option_errors_are_one_line(argv, names):
     _one_line_error(_script(ROOT / "evaluate.py", *argv), "evaluate.py", *names)
+
+
+
+def test_residual_and_from_scratch_runs_read_their_own_hyperparameter_entries():
+    """``train.py --residual`` reads the entry ``<id>:residual`` (agents.sb3.RESIDUAL_KEY), a run from scratch the
+    id's own; where a file has no residual entry (sac.yml) a residual run reads the id's; the error for an id
+    without an entry lists env ids only."""
+    import yaml
+
+    from agents.sb3 import HYPERPARAMS_DIR, RESIDUAL_KEY, load_hyperparams
+    from ttb_env.io import InputError
+    from train import build_parser, prepare
+
+    def hp(*argv):
+        return prepare(build_parser().parse_args(list(argv))).hp
+
+    table = yaml.safe_load((HYPERPARAMS_DIR / "ppo.yml").read_text())
+    env = "ttb_env/Line-v1"
+    scratch, residual = hp("--algo", "ppo"), hp("--algo", "ppo", "--residual", "skyhook")
+    for key in ("use_sde", "n_steps", "batch_size", "n_epochs", "gamma"):
+        assert scratch[key] == table[env][key] and residual[key] == table[env + RESIDUAL_KEY][key], key
+    assert scratch["use_sde"] != residual["use_sde"]
+    assert env + RESIDUAL_KEY not in yaml.safe_load((HYPERPARAMS_DIR / "sac.yml").read_text())
+    assert hp("--algo", "sac", "--residual", "skyhook") == hp("--algo", "sac")
+    with pytest.raises(InputError, match="has no ppo hyperparameters") as e:
+        load_hyperparams("ppo", "ttb_env/NoSuch-v0")
+    assert env in str(e.value) and RESIDUAL_KEY not in str(e.value)

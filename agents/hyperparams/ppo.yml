@@ -26,8 +26,32 @@ ttb_env/FullCarComfort-v0:
 ttb_env/PaperCar-v0:
   <<: *ppo-default
 # the line ids: whole-line episodes of 3 700-8 200 control steps, trained on the natively batched env
-# (train.py: one process, n_envs sub-envs stepped by one compiled call; ~6x the env steps/s of n_envs 1)
+# (train.py: one process, n_envs sub-envs stepped by one compiled call; ~6x the env steps/s of n_envs 1).
+# From scratch (`train.py --algo ppo`, and rl-zoo3, which reads only these keys; docs/training.md, "From scratch"):
+# plain Gaussian exploration (gSDE with log_std_init -0.76 over 128 features gave an action noise of std ~3 in
+# [-1, 1]: the commands saturated), a learning rate and minibatch count at which the policy moves (the
+# residual's entry below: approx_kl ~1e-6, clip fraction 0), gamma 0.99 (a softer damping command gains in
+# the next 0.1 s and loses over the next 1-4 s: its advantage changes sign between gamma 0.9 and 0.99)
 ttb_env/Line-v1: &ppo-line
+  <<: *ppo-default
+  n_envs: 16
+  n_timesteps: !!float 1e5   # the default preset's budget (~2 min of training); issue 32's target is at 1e6
+  normalize: "dict(norm_obs=True, norm_reward=True, gamma=0.99)"
+  use_sde: False
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  learning_rate: !!float 3e-4
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-1.0)"
+ttb_env/Line-v0:
+  <<: *ppo-line
+ttb_env/Viaduct-v1:
+  <<: *ppo-line
+# a residual on a baseline (`train.py --residual BASE`; agents.sb3.RESIDUAL_KEY): the README's main job
+"ttb_env/Line-v1:residual": &ppo-line-residual
   <<: *ppo-default
   n_envs: 16
   n_timesteps: !!float 1e5
@@ -42,10 +66,10 @@ ttb_env/Line-v1: &ppo-line
   clip_range: 0.3
   learning_rate: lin_8.36e-5
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-0.76)"
-ttb_env/Line-v0:
-  <<: *ppo-line
-ttb_env/Viaduct-v1:
-  <<: *ppo-line
+"ttb_env/Line-v0:residual":
+  <<: *ppo-line-residual
+"ttb_env/Viaduct-v1:residual":
+  <<: *ppo-line-residual
 ttb_env/TrainTrackBridge-v1:
   <<: *ppo-default
 ttb_env/FullCarComfort-v1:

@@ -45,7 +45,8 @@ def test_two_processes_share_one_study_and_never_see_test_seeds(tmp_path):
         assert float(r["a_w"]) == pytest.approx(float(log[-1]["a_w"]), rel=1e-5)   # the last validation
         sky = json.loads((trial / "validation_baselines.json").read_text())["skyhook"]["a_w"]
         assert float(r["vs_skyhook_pct"]) == pytest.approx(100 * (1 - float(r["a_w"]) / sky), rel=1e-4)
-    best = yaml.safe_load((out / "best.yml").read_text())["ttb_env/TrainTrackBridge-v1"]
+    # a residual study writes the residual entry (agents.sb3.RESIDUAL_KEY)
+    best = yaml.safe_load((out / "best.yml").read_text())["ttb_env/TrainTrackBridge-v1:residual"]
     best_row = min(rows, key=lambda r: float(r["a_w"]))
     assert best["learning_rate"] == pytest.approx(float(best_row["learning_rate"]))
     split_hyperparams(dict(best))                                  # a valid rl-zoo3 entry for train.py

@@ -339,8 +339,6 @@ def study_figures(rows, out_dir) -> list:
 
     from pathlib import Path
 
-    from ttb_env.io import atomic_save
-
     out_dir = Path(out_dir)
     scen = list(dict.fromkeys(r["scenario"] for r in rows))
     by = {(r["variant"], r["scenario"]): r["gain_pct"] for r in rows}
@@ -351,13 +349,8 @@ def study_figures(rows, out_dir) -> list:
         ax.bar(np.arange(len(conv)) + 0.8 * (j / len(scen) - 0.4), [by.get((v, s), np.nan) for v in conv],
                0.8 / len(scen), label=s)
     ax.set_xticks(range(len(conv)), conv)
-    ax.axhline(0.0, color="k", lw=0.8)
-    ax.set_ylabel("a_w below skyhook [%]")
     ax.set_title("Clairvoyant ceiling: its settings (base: 16 samples, 2 iterations, 1 s + 0.5 s tail)")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    files.append(atomic_save(out_dir / "ceiling_convergence.png", lambda f: fig.savefig(f, dpi=110, format="png")))
-    plt.close(fig)
+    files.append(_save(fig, ax, out_dir / "ceiling_convergence.png"))
     dist = sorted({float(v.split("-")[1][:-1]) for v, _ in by if v.startswith("preview-")})
     if dist:
         fig, ax = plt.subplots(figsize=(6, 3.6))
@@ -366,15 +359,25 @@ def study_figures(rows, out_dir) -> list:
             ys = [by.get((f"preview-{d:g}m", s), np.nan) for d in dist] + [by.get(("base", s), np.nan)]
             ax.plot(xs, ys, "o-", label=s)
         ax.set_xticks(xs, [f"{d:g}" for d in dist] + ["all"])
-        ax.axhline(0.0, color="k", lw=0.8)
         ax.set_xlabel("track known ahead of the front axle, D [m]")
-        ax.set_ylabel("a_w below skyhook [%]")
         ax.set_title("What preview is worth to the secondary dampers")
-        ax.legend(fontsize=7)
-        fig.tight_layout()
-        files.append(atomic_save(out_dir / "ceiling_preview.png", lambda f: fig.savefig(f, dpi=110, format="png")))
-        plt.close(fig)
+        files.append(_save(fig, ax, out_dir / "ceiling_preview.png"))
     return files
+
+
+def _save(fig, ax, path):
+    """The study figures' common finish: the skyhook line, the gain's label, the legend; written atomically."""
+    import matplotlib.pyplot as plt
+
+    from ttb_env.io import atomic_save
+
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_ylabel("a_w below skyhook [%]")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    path = atomic_save(path, lambda f: fig.savefig(f, dpi=110, format="png"))
+    plt.close(fig)
+    return path
 
 
 def _main(argv=None):

@@ -277,6 +277,11 @@ VARIANTS = {
     "horizon-x2": ({"horizon": 2.0, "tail": 1.0}, {}),
     "all-dampers": ({}, {"controlled": "all"}),
     **{f"preview-{d:g}m": ({"preview": float(d)}, {}) for d in (0, 25, 50, 100, 200)},
+    # the same questions with twice the samples (samples-x2 is its base), and its own convergence
+    "s32-samples-x2": ({"n_samples": 64}, {}),
+    "s32-horizon-x2": ({"n_samples": 32, "horizon": 2.0, "tail": 1.0}, {}),
+    "s32-all-dampers": ({"n_samples": 32}, {"controlled": "all"}),
+    **{f"s32-preview-{d:g}m": ({"n_samples": 32, "preview": float(d)}, {}) for d in (0, 50, 200)},
 }
 #: the scenarios of ``standard-v1`` the study rides (the shorter ones: the planner costs ~10^2 env steps a step)
 STUDY_SCENARIOS = ("viaduct-v88-german-low", "viaduct-v72.9-german-high", "mixed-v88-german-low")

@@ -348,26 +348,34 @@ def study_figures(rows, out_dir) -> list:
     scen = list(dict.fromkeys(r["scenario"] for r in rows))
     by = {(r["variant"], r["scenario"]): r["gain_pct"] for r in rows}
     files = []
-    conv = [v for v in ("base", "samples-x2", "horizon-x2", "all-dampers") if any(k[0] == v for k in by)]
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    conv = [v for v in ("base", "samples-x2", "s32-samples-x2", "horizon-x2", "s32-horizon-x2", "all-dampers",
+                        "s32-all-dampers") if any(k[0] == v for k in by)]
+    fig, ax = plt.subplots(figsize=(8, 3.8))
     for j, s in enumerate(scen):
         ax.bar(np.arange(len(conv)) + 0.8 * (j / len(scen) - 0.4), [by.get((v, s), np.nan) for v in conv],
                0.8 / len(scen), label=s)
-    ax.set_xticks(range(len(conv)), conv)
-    ax.set_title("Clairvoyant ceiling: its settings (base: 16 samples, 2 iterations, 1 s + 0.5 s tail)")
+    ax.set_xticks(range(len(conv)), [_LABELS.get(v, v) for v in conv], fontsize=7)
+    ax.set_title("Clairvoyant ceiling against its settings (2 iterations, 1 s + 0.5 s tail unless said)")
     files.append(_save(fig, ax, out_dir / "ceiling_convergence.png"))
-    dist = sorted({float(v.split("-")[1][:-1]) for v, _ in by if v.startswith("preview-")})
-    if dist:
-        fig, ax = plt.subplots(figsize=(6, 3.6))
-        xs = dist + [400.0]
-        for s in scen:
-            ys = [by.get((f"preview-{d:g}m", s), np.nan) for d in dist] + [by.get(("base", s), np.nan)]
-            ax.plot(xs, ys, "o-", label=s)
-        ax.set_xticks(xs, [f"{d:g}" for d in dist] + ["all"])
+    fams = [(prefix, full, n) for prefix, full, n in (("", "base", 16), ("s32-", "samples-x2", 32))
+            if any(k[0].startswith(prefix + "preview-") for k in by)]
+    if fams:
+        fig, ax = plt.subplots(figsize=(6.5, 3.8))
+        for (prefix, full, n), style in zip(fams, ("o:", "s-")):
+            dist = sorted({float(v[len(prefix) + 8:-1]) for v, _ in by if v.startswith(prefix + "preview-")})
+            xs = dist + [400.0]
+            for j, s in enumerate(scen):
+                ys = [by.get((f"{prefix}preview-{d:g}m", s), np.nan) for d in dist] + [by.get((full, s), np.nan)]
+                ax.plot(xs, ys, style, color=f"C{j}", label=f"{s}, {n} samples")
+        ax.set_xticks([0, 50, 100, 200, 400], ["0", "50", "100", "200", "all"])
         ax.set_xlabel("track known ahead of the front axle, D [m]")
         ax.set_title("What preview is worth to the secondary dampers")
         files.append(_save(fig, ax, out_dir / "ceiling_preview.png"))
     return files
+
+
+_LABELS = {"base": "16 samples", "samples-x2": "32", "s32-samples-x2": "64", "horizon-x2": "16, 2 s + 1 s",
+           "s32-horizon-x2": "32, 2 s + 1 s", "all-dampers": "all dampers, 16", "s32-all-dampers": "all dampers, 32"}
 
 
 def _save(fig, ax, path):

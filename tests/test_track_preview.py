@@ -126,3 +126,20 @@ def test_single_env_is_the_vector_sub_env_bit_for_bit_and_seeds_decide():
 def test_bad_track_preview_keys_are_refused_by_name(key, value):
     with pytest.raises(ValueError, match=f"{key} = .* is invalid: valid range is"):
         Task(**{**ENV_CONFIGS["ttb_env/TrainTrackBridge-v2"], key: value})
+
+
+def test_v2_rides_v1s_episodes_bit_for_bit():
+    """The survey is only observed: with the same seed and commands, v2's rewards, info and the v1 part of its
+    observation are v1's (so the two suites' numbers compare)."""
+    import gymnasium as gym
+
+    e1, e2 = (gym.make(f"ttb_env/Line-{v}", speed_range=(85.0, 90.0)) for v in ("v1", "v2"))
+    o1, _ = e1.reset(seed=4)
+    o2, _ = e2.reset(seed=4)
+    n = len(o1)
+    assert np.array_equal(o2[:n], o1)
+    for a in np.random.default_rng(0).uniform(-1, 1, (150,) + e1.action_space.shape).astype(np.float32):
+        o1, r1, t1, _, i1 = e1.step(a)
+        o2, r2, t2, _, i2 = e2.step(a)
+        assert np.array_equal(o2[:n], o1) and r1 == r2 and t1 == t2 and i1["a_w"] == i2["a_w"]
+        assert np.array_equal(i1["suspension_c"], i2["suspension_c"])

@@ -45,7 +45,9 @@ class CeilingConfig:
     in a state that skyhook then pays for), block [s] (offsets held), replan [s] (executed of each plan),
     n_samples, n_iters, n_elite,
     sigma (initial standard deviation of the offsets [command units]), sigma_min (its floor), preview [m] of true
-    track known ahead of the front axle (``inf``: all of it), seed (the planner's own random numbers)."""
+    track known ahead of the front axle (``inf``: all of it), commands (``"all"``: offsets on every stiffness and
+    damping command; ``"damping"``: on the damping commands only, the stiffness left to skyhook's), seed (the
+    planner's own random numbers)."""
 
     horizon: float = 1.0
     tail: float = 0.5
@@ -57,6 +59,7 @@ class CeilingConfig:
     sigma: float = 0.3
     sigma_min: float = 0.05
     preview: float = math.inf
+    commands: str = "all"
     seed: int = 0
 
     def __post_init__(self):
@@ -70,6 +73,8 @@ class CeilingConfig:
             raise ValueError(f"sigma_min = {self.sigma_min!r} is invalid: valid range is [0, inf)")
         if not self.preview >= 0.0:
             raise ValueError(f"preview = {self.preview!r} is invalid: valid range is [0, inf] [m]")
+        if self.commands not in ("all", "damping"):
+            raise ValueError(f"commands = {self.commands!r} is invalid: valid values are 'all', 'damping'")
         if not 2 <= self.n_samples <= 4096:
             raise ValueError(f"n_samples = {self.n_samples!r} is invalid: valid range is [2, 4096]")
         if not 1 <= self.n_iters <= 100:
@@ -95,7 +100,8 @@ class CeilingPlanner:
                           horizon=_steps(config.horizon, dt, "horizon"),
                           tail=_steps(config.tail, dt, "tail") if config.tail > 0 else 0)
         self.n_blocks = -(-self.steps["horizon"] // self.steps["block"])
-        self.n_act = self.env.action_space.shape[0]
+        self.n_act = n = self.env.action_space.shape[0]
+        self.free = np.arange(n) >= (n // 2 if config.commands == "damping" else 0)  # (stiffness commands first)
         self.rng = np.random.default_rng(config.seed)
         self.sub_steps = 0  # sub-env steps of the planner so far
         self._alt = None
@@ -136,7 +142,8 @@ class CeilingPlanner:
     def plan(self, state, obs, sky_state, mean, track=None):
         """The best offset sequence from ``state`` (CEM around ``mean``, (n_blocks, n_act)) and its cost."""
         c = self.config
-        sigma = np.full_like(mean, c.sigma)
+        mean = np.where(self.free, mean, 0.0)
+        sigma = np.where(self.free, c.sigma, 0.0) * np.ones_like(mean)
         best, best_cost = np.zeros_like(mean), math.inf
         for it in range(c.n_iters):
             offs = mean + sigma * self.rng.standard_normal((c.n_samples,) + mean.shape)
@@ -150,7 +157,7 @@ class CeilingPlanner:
                 best, best_cost = offs[order[0]].copy(), float(cost[order[0]])
             elite = offs[order[:c.n_elite]]
             mean = elite.mean(axis=0)
-            sigma = np.maximum(elite.std(axis=0), c.sigma_min)
+            sigma = np.where(self.free, np.maximum(elite.std(axis=0), c.sigma_min), 0.0)
         return best, best_cost
 
     def _track(self, state, seed, options, alt_seed):

@@ -89,3 +89,19 @@ def test_by_name_and_bad_settings(env):
         CeilingConfig(n_samples=4, n_elite=5)
     with pytest.raises(ValueError, match="block = 0.015 is invalid"):
         CeilingPlanner(env, CeilingConfig(block=0.015))
+
+
+def test_damping_only_plans_leave_the_stiffness_to_skyhook(env):
+    cfg = CeilingConfig(horizon=0.2, tail=0.0, block=0.1, replan=0.2, n_samples=4, n_iters=2, n_elite=2,
+                        commands="damping")
+    planner = CeilingPlanner(env, cfg)
+    state, obs, st = _start(planner)
+    tried, rollouts = [], planner._rollouts
+    planner._rollouts = lambda s, o, k, offs, t: (tried.append(offs.copy()), rollouts(s, o, k, offs, t))[1]
+    plan, _ = planner.plan(state, obs, st, np.full((planner.n_blocks, planner.n_act), 0.1))
+    half = planner.n_act // 2
+    tried = np.concatenate(tried)
+    assert np.all(tried[..., :half] == 0.0) and np.all(plan[:, :half] == 0.0)
+    assert len(np.unique(tried[..., half:].reshape(len(tried), -1), axis=0)) > 4  # (the damping explored)
+    with pytest.raises(ValueError, match="commands = 'springs' is invalid"):
+        CeilingConfig(commands="springs")

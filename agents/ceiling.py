@@ -59,7 +59,7 @@ class CeilingConfig:
     sigma: float = 0.3
     sigma_min: float = 0.05
     preview: float = math.inf
-    commands: str = "all"
+    commands: str = "damping"
     seed: int = 0
 
     def __post_init__(self):
@@ -283,12 +283,10 @@ VARIANTS = {
     "samples-x2": ({"n_samples": 32}, {}),
     "horizon-x2": ({"horizon": 2.0, "tail": 1.0}, {}),
     "all-dampers": ({}, {"controlled": "all"}),
-    **{f"preview-{d:g}m": ({"preview": float(d)}, {}) for d in (0, 25, 50, 100, 200)},
-    # the same questions with twice the samples (samples-x2 is its base), and its own convergence
-    "s32-samples-x2": ({"n_samples": 64}, {}),
-    "s32-horizon-x2": ({"n_samples": 32, "horizon": 2.0, "tail": 1.0}, {}),
-    "s32-all-dampers": ({"n_samples": 32}, {"controlled": "all"}),
-    **{f"s32-preview-{d:g}m": ({"n_samples": 32, "preview": float(d)}, {}) for d in (0, 50, 200)},
+    **{f"preview-{d:g}m": ({"preview": float(d)}, {}) for d in (0, 50, 200)},
+    # offsets on every command (the stiffness too): twice the dimensions, and far less found with them
+    "all-commands": ({"commands": "all"}, {}),
+    "all-commands-x2": ({"commands": "all", "n_samples": 32}, {}),
 }
 #: the scenarios of ``standard-v1`` the study rides (the shorter ones: the planner costs ~10^2 env steps a step)
 STUDY_SCENARIOS = ("viaduct-v88-german-low", "viaduct-v72.9-german-high", "mixed-v88-german-low")
@@ -355,16 +353,17 @@ def study_figures(rows, out_dir) -> list:
     scen = list(dict.fromkeys(r["scenario"] for r in rows))
     by = {(r["variant"], r["scenario"]): r["gain_pct"] for r in rows}
     files = []
-    conv = [v for v in ("base", "samples-x2", "s32-samples-x2", "horizon-x2", "s32-horizon-x2", "all-dampers",
-                        "s32-all-dampers") if any(k[0] == v for k in by)]
+    conv = [v for v in ("base", "samples-x2", "horizon-x2", "all-commands", "all-commands-x2", "all-dampers")
+            if any(k[0] == v for k in by)]
     fig, ax = plt.subplots(figsize=(8, 3.8))
     for j, s in enumerate(scen):
         ax.bar(np.arange(len(conv)) + 0.8 * (j / len(scen) - 0.4), [by.get((v, s), np.nan) for v in conv],
                0.8 / len(scen), label=s)
     ax.set_xticks(range(len(conv)), [_LABELS.get(v, v) for v in conv], fontsize=7)
-    ax.set_title("Clairvoyant ceiling against its settings (2 iterations, 1 s + 0.5 s tail unless said)")
+    ax.set_title("Clairvoyant ceiling against its settings (damping offsets, 16 samples, 2 iterations,\n"
+                 "1 s + 0.5 s tail unless said)", fontsize=9)
     files.append(_save(fig, ax, out_dir / "ceiling_convergence.png"))
-    fams = [(prefix, full, n) for prefix, full, n in (("", "base", 16), ("s32-", "samples-x2", 32))
+    fams = [(prefix, full, n) for prefix, full, n in (("", "base", 16),)
             if any(k[0].startswith(prefix + "preview-") for k in by)]
     if fams:
         fig, ax = plt.subplots(figsize=(6.5, 3.8))
@@ -381,8 +380,8 @@ def study_figures(rows, out_dir) -> list:
     return files
 
 
-_LABELS = {"base": "16 samples", "samples-x2": "32", "s32-samples-x2": "64", "horizon-x2": "16, 2 s + 1 s",
-           "s32-horizon-x2": "32, 2 s + 1 s", "all-dampers": "all dampers, 16", "s32-all-dampers": "all dampers, 32"}
+_LABELS = {"base": "16 samples", "samples-x2": "32 samples", "horizon-x2": "2 s + 1 s tail",
+           "all-commands": "+ stiffness, 16", "all-commands-x2": "+ stiffness, 32", "all-dampers": "all dampers"}
 
 
 def _save(fig, ax, path):

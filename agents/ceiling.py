@@ -8,8 +8,10 @@ of the episode (``info["a_w"]``, the episode so far plus the horizon), with a sa
 over-stroke) as an infinite cost.
 
 The plan is a sequence of command *offsets* added to skyhook's commands (:class:`agents.baselines.Skyhook`, its
-tuned defaults), held for ``block`` seconds each over ``horizon`` seconds, every command of every car (stiffness
-and damping; with ``controlled="all"`` the primary elements too).  Each ``replan`` seconds the planner draws
+tuned defaults), held for ``block`` seconds each over ``horizon`` seconds, on the damping command of every
+controlled element of every car (``commands="damping"``, the default; ``"all"``: the stiffness commands too, twice
+the dimensions, which the same samples explored far worse), with ``controlled="all"`` the primary elements too;
+after the horizon, ``tail`` seconds of skyhook alone count in the cost.  Each ``replan`` seconds the planner draws
 ``n_samples`` sequences around its mean (warm-started from the previous plan, shifted), keeps the ``n_elite`` best
 and refits, ``n_iters`` times; the zero offset (skyhook itself) and the mean are always among the samples, so a
 plan is never worse than skyhook over its own horizon.  The real env then runs the best plan's first ``replan``
@@ -251,7 +253,8 @@ class _UnknownTrack:
         ref = planner._alt_env(options, alt_seed, seed)
         self.alt = ref.get_state(records=False).tables
         self.x_cut = max(_front(state) + planner.config.preview, 0.0)
-        self.x_end = self.x_cut + planner.config.horizon * state.tables.speed + 2.0 * FADE
+        c = planner.config
+        self.x_end = self.x_cut + (c.horizon + c.tail) * state.tables.speed + 2.0 * FADE  # (past the tail's reach)
 
     def apply(self):
         self._saved = self.vec.core.override_track(np.arange(self.vec.num_envs), self.x_cut, self.x_end,

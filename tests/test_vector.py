@@ -340,7 +340,7 @@ def test_vector_env_equals_single_envs_paper(backend):
 @pytest.mark.parametrize("env_id,kwargs", [
     (DEFAULT, {"speed_range": (70.0, 90.0)}),
     ("ttb_env/PaperCar-v0", {"speed_range": (150.0, 180.0)}),
-    (DEFAULT, {"stroke_limit": 0.0004, "safety_stroke_factor": 1.5, "reward_weighting": "none"}),  # over-stroke ends
+    (DEFAULT, {"stroke_limit": 0.001, "safety_stroke_factor": 0.6, "reward_weighting": "none"}),  # over-stroke ends
     (DEFAULT, {"irregularity": "fra-1", "irregularity_scale": 30.0, "full_state": True,             # wheels lift off
                "velocity_estimates": False, "controlled": "all"})])
 def test_compiled_env_equals_exact_env(env_id, kwargs):

@@ -116,6 +116,9 @@ def build_parser():
                         f"BASE: {', '.join(NAMES)})")
     p.add_argument("--residual-scale", type=float, metavar="S",
                    help="bound of the residual correction, in (0, 2] (default 0.5; needs --residual)")
+    p.add_argument("--reward-baseline", default="none", metavar="B",
+                   help="the training reward: 'none' (the env's) or 'passive' (the env's minus that of a passive "
+                        "twin on the same track, agents.twin: a control variate; evaluations unchanged)")
     return p
 
 
@@ -138,6 +141,9 @@ def prepare(a) -> SimpleNamespace:
         raise InputError(f"--env-kwargs render_mode = {env_kwargs['render_mode']!r} is invalid: the training envs "
                          f"render nothing (valid: None; frames of a trained model: evaluate.py --frames)")
     residual = _residual_option(a)
+    from agents.twin import check_reward_baseline
+
+    reward_baseline = check_reward_baseline(a.reward_baseline)
     oracle_grid(a.oracle_grid)
     hp, n_envs, n_timesteps, norm_kwargs, noise = split_hyperparams(
         {**load_hyperparams(a.algo, a.env, residual is not None), **parse_hyperparams(a.hyperparams)})
@@ -155,7 +161,8 @@ def prepare(a) -> SimpleNamespace:
     check_training_seed(a.seed + n_envs - 1, f"--seed + n_envs - 1 (n_envs = {n_envs})")
     out = check_output_folder(a.out or f"runs/{a.algo}-{a.env.split('/')[-1]}-s{a.seed}", "--out")
     return SimpleNamespace(env_kwargs=env_kwargs, hp=hp, n_envs=n_envs, n_timesteps=n_timesteps,
-                           norm_kwargs=norm_kwargs, noise=noise, out=out, residual=residual)
+                           norm_kwargs=norm_kwargs, noise=noise, out=out, residual=residual,
+                           reward_baseline=reward_baseline)
 
 
 def oracle_grid(text: str):
@@ -228,11 +235,13 @@ def check_buffer_memory(hp, n_obs, n_act) -> None:
             raise InputError(str(e)) from None
 
 
-def make_env(env_id, n_envs, seed, env_kwargs, norm_kwargs, residual=None):
+def make_env(env_id, n_envs, seed, env_kwargs, norm_kwargs, residual=None, reward_baseline="none"):
     """The training vector env and its VecNormalize (or None): the id's natively batched vector env in this
     process (:class:`agents.vecenv.SB3VecEnvAdapter`; sub-env ``i`` resets with seed ``seed + i``, as SB3's
     ``make_vec_env`` would seed ``n_envs`` copies of the single env, with the same episodes).  ``residual``
-    ``(base, scale)``: wrapped in :class:`agents.residual.ResidualVecEnv` (under the VecNormalize)."""
+    ``(base, scale)``: wrapped in :class:`agents.residual.ResidualVecEnv` (under the VecNormalize).
+    ``reward_baseline="passive"``: the reward relative to a passive twin (:class:`agents.twin.PassiveTwinVecEnv`,
+    on the adapter)."""
     import gymnasium as gym
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -240,9 +249,15 @@ def make_env(env_id, n_envs, seed, env_kwargs, norm_kwargs, residual=None):
     from agents.vecenv import SB3VecEnvAdapter
 
     env_id = env_id.split(":", 1)[-1]
-    venv = SB3VecEnvAdapter(gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point",
-                                         **env_kwargs).unwrapped)
+    def vector_env():
+        return gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **env_kwargs).unwrapped
+
+    venv = SB3VecEnvAdapter(vector_env())
     venv.seed(seed)
+    if reward_baseline == "passive":
+        from agents.twin import PassiveTwinVecEnv
+
+        venv = PassiveTwinVecEnv(venv, vector_env())
     if residual is not None:
         from agents.residual import ResidualVecEnv
 
@@ -284,7 +299,7 @@ def _same_run(a, plan) -> None:
     prev = read_json(out / "run.json", "run.json")
     res = plan.residual or (None, None)
     for key, val in (("algo", a.algo), ("env", a.env), ("n_envs", n_envs), ("env_kwargs", env_kwargs),
-                     ("residual", res[0]), ("residual_scale", res[1])):
+                     ("residual", res[0]), ("residual_scale", res[1]), ("reward_baseline", plan.reward_baseline)):
         if isinstance(prev, dict) and prev.get(key, val) != val:
             raise InputError(f"--resume: {out / 'run.json'} is a run of {key} = {prev[key]!r}, not {val!r}: "
                              f"give the same --{key.replace('_', '-')} (or another --out)")
@@ -425,7 +440,8 @@ def _run(a, plan, on_eval=None, final=True) -> Path:
     torch.set_num_threads(1)
     out, env_kwargs, n_envs, n_timesteps = plan.out, plan.env_kwargs, plan.n_envs, plan.n_timesteps
     ckpt = out / "checkpoint"
-    venv, vecnorm = make_env(a.env, n_envs, a.seed, env_kwargs, plan.norm_kwargs, plan.residual)
+    venv, vecnorm = make_env(a.env, n_envs, a.seed, env_kwargs, plan.norm_kwargs, plan.residual,
+                             plan.reward_baseline)
     Algo = algo_class(a.algo)
     model, cp, resumed = (resume(ckpt, Algo, venv, vecnorm, a.device, a.allow_pickle) if a.resume
                           else (None, None, None))
@@ -433,7 +449,7 @@ def _run(a, plan, on_eval=None, final=True) -> Path:
         _clear_outputs(out, "the evaluations of the run killed before its first checkpoint removed")
     run = {"algo": a.algo, "env": a.env, "env_kwargs": env_kwargs, "seed": a.seed, "n_envs": n_envs,
            "n_timesteps": n_timesteps, "hyperparams": {k: str(v) for k, v in plan.hp.items()},
-           "normalize": plan.norm_kwargs, "preset": a.preset}
+           "normalize": plan.norm_kwargs, "preset": a.preset, "reward_baseline": plan.reward_baseline}
     if plan.residual is not None:  # agents.evaluation.load_policy reads them back
         run.update(residual=plan.residual[0], residual_scale=plan.residual[1])
     atomic_write_text(out / "run.json", json.dumps(run, indent=1))

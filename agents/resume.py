@@ -138,6 +138,11 @@ def restore_envs(model, state: dict) -> None:
                               "obs": state["env_obs"]})
     except ValueError as e:
         raise InputError(f"training state: {e}") from None
+    env = model.get_env()
+    while env is not None and env is not adapter:
+        if type(env).__name__ == "PassiveTwinVecEnv":  # agents.twin: its twin to the same steps, with zeros
+            env.sync([len(x) for x in actions])
+        env = getattr(env, "venv", None)
     if vecnorm is not None:
         vecnorm.returns = state["vecnorm_returns"].copy()
         vecnorm.old_obs = obs.copy()

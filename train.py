@@ -117,8 +117,9 @@ def build_parser():
     p.add_argument("--residual-scale", type=float, metavar="S",
                    help="bound of the residual correction, in (0, 2] (default 0.5; needs --residual)")
     p.add_argument("--reward-baseline", default="none", metavar="B",
-                   help="the training reward: 'none' (the env's) or 'passive' (the env's minus that of a passive "
-                        "twin on the same track, agents.twin: a control variate; evaluations unchanged)")
+                   help="the training reward: 'none' (the env's), 'passive' (the env's minus that of a passive "
+                        "twin on the same track, agents.twin: a control variate) or 'passive-fit' (minus beta x the "
+                        "twin's, beta fitted to the rewards); evaluations unchanged")
     return p
 
 
@@ -254,10 +255,10 @@ def make_env(env_id, n_envs, seed, env_kwargs, norm_kwargs, residual=None, rewar
 
     venv = SB3VecEnvAdapter(vector_env())
     venv.seed(seed)
-    if reward_baseline == "passive":
+    if reward_baseline != "none":
         from agents.twin import PassiveTwinVecEnv
 
-        venv = PassiveTwinVecEnv(venv, vector_env())
+        venv = PassiveTwinVecEnv(venv, vector_env(), fit=reward_baseline == "passive-fit")
     if residual is not None:
         from agents.residual import ResidualVecEnv
 

@@ -6,7 +6,13 @@ training env, a *twin* vector env of the same configuration with the zero (passi
 episodes (each twin sub-env drawn from the same generator state as its training sub-env at every reset), and
 gives the learner
 
-    r'_t = r_t(policy) - r_t(passive twin)
+    r'_t = r_t(policy) - beta r_t(passive twin)
+
+with ``beta = 1`` (``passive``) or ``beta`` the regression coefficient of the env's reward on the twin's
+(``passive-fit``: ``Cov(r, r_twin) / Var(r_twin)``, running moments over the last ~``1 / FIT_RATE`` vector
+steps, 1 until ``FIT_WARMUP`` steps), the variance-minimising coefficient of a control variate: near passive
+it is ~1, near skyhook ~0.2 (where the policy's reward is ~5x smaller than passive's and ``beta = 1`` would add
+noise instead of removing it).
 
 The twin's reward does not depend on the agent's actions, so every policy's expected return moves by the same
 amount on a given episode: the optimal policy is unchanged and the policy gradient stays unbiased, while the
@@ -25,7 +31,10 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvWrapper
 from ttb_env.io import InputError
 
 #: ``train.py --reward-baseline``: ``none`` (the env's reward) or ``passive`` (relative to a passive twin)
-REWARD_BASELINES = ("none", "passive")
+REWARD_BASELINES = ("none", "passive", "passive-fit")
+#: ``passive-fit``: weight of each vector step in the running moments of the rewards [-], steps at ``beta = 1``
+FIT_RATE = 1e-3
+FIT_WARMUP = 100
 
 
 def check_reward_baseline(value, option: str = "--reward-baseline") -> str:
@@ -43,11 +52,15 @@ class PassiveTwinVecEnv(VecEnvWrapper):
     Twin sub-env ``i`` is reset, from the generator state that the adapter recorded before the draw of its
     sub-env ``i``'s episode, whenever that sub-env is reset (so both ride the same track, vehicle and speed).
     A twin episode that ends before its training one (a safety termination of passive) adds 0 from then on.
-    ``infos[i]["reward_env"]`` holds the env's own reward of the step [-].
+    ``fit``: ``beta`` fitted (``passive-fit``), else 1.  ``infos[i]["reward_env"]`` holds the env's own reward
+    of the step [-], ``infos[i]["reward_beta"]`` the coefficient used.
     """
 
-    def __init__(self, venv, twin):
+    def __init__(self, venv, twin, fit: bool = False):
         super().__init__(venv)
+        self.fit = bool(fit)
+        self.beta = 1.0
+        self._moments = np.zeros(5)  # running E[r], E[r_twin], E[r r_twin], E[r_twin^2] and the step count
         if twin.num_envs != venv.num_envs:
             raise ValueError(f"twin num_envs = {twin.num_envs!r} is invalid: valid value is {venv.num_envs}")
         self.twin = twin
@@ -96,13 +109,30 @@ class PassiveTwinVecEnv(VecEnvWrapper):
         obs, rew, done, infos = self.venv.step_wait()
         active = ~self._twin_done
         r_twin, twin_done, _ = self.twin._step_core(self._zero, active)
+        r_twin = r_twin.astype(rew.dtype)  # the adapter's float32: passive's own reward cancels exactly
         self._twin_done |= twin_done
+        if self.fit:
+            self._update_beta(rew[active], r_twin[active])
         for i in range(self.num_envs):
             infos[i]["reward_env"] = float(rew[i])
+            infos[i]["reward_beta"] = self.beta
         idx = np.flatnonzero(done)
         if len(idx):
             self._reset_twin(idx)
-        return obs, (rew - r_twin).astype(np.float32), done, infos
+        return obs, (rew - self.beta * r_twin).astype(np.float32), done, infos
+
+    def _update_beta(self, r, r_twin):
+        """Running moments of the step's rewards (active twins) and ``beta = Cov(r, r_twin) / Var(r_twin)``."""
+        if len(r) == 0:
+            return
+        m = self._moments
+        x = np.array([r.mean(), r_twin.mean(), (r * r_twin).mean(), (r_twin ** 2).mean()])
+        m[4] += 1
+        w = max(FIT_RATE, 1.0 / m[4])
+        m[:4] += w * (x - m[:4])
+        var = m[3] - m[1] ** 2
+        if m[4] >= FIT_WARMUP and var > 0:
+            self.beta = float((m[2] - m[0] * m[1]) / var)
 
     def close(self):
         self.twin.close()

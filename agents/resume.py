@@ -55,6 +55,16 @@ def _chain(model):
     return vecnorm, residual, adapter
 
 
+def _twin(model):
+    """The model's :class:`agents.twin.PassiveTwinVecEnv` (``--reward-baseline``), or None."""
+    env = model.get_env()
+    while env is not None:
+        if type(env).__name__ == "PassiveTwinVecEnv":
+            return env
+        env = getattr(env, "venv", None)
+    return None
+
+
 def _sde_dists(model):
     """``{name: distribution}`` of the model's gSDE distributions (empty without ``use_sde``)."""
     out = {}
@@ -93,6 +103,10 @@ def capture(model) -> dict:
         if residual._state is not None:
             arrays["residual_state"] = np.asarray(residual._state, np.float64)
         arrays["residual_base_action"] = np.asarray(residual._base_action, np.float32)
+    twin = _twin(model)
+    if twin is not None:  # the twins replay with zeros (restore_envs); the fitted coefficient's moments
+        arrays["twin_moments"] = twin._moments.copy()
+        arrays["twin_beta"] = np.float64(twin.beta)
     for key, dist in _sde_dists(model).items():
         arrays[f"sde_{key}_mat"] = dist.exploration_mat.detach().cpu().numpy()
         arrays[f"sde_{key}_mats"] = dist.exploration_matrices.detach().cpu().numpy()
@@ -138,11 +152,11 @@ def restore_envs(model, state: dict) -> None:
                               "obs": state["env_obs"]})
     except ValueError as e:
         raise InputError(f"training state: {e}") from None
-    env = model.get_env()
-    while env is not None and env is not adapter:
-        if type(env).__name__ == "PassiveTwinVecEnv":  # agents.twin: its twin to the same steps, with zeros
-            env.sync([len(x) for x in actions])
-        env = getattr(env, "venv", None)
+    twin = _twin(model)
+    if twin is not None:  # agents.twin: the twin to the same steps (zero commands), the fitted moments back
+        twin.sync([len(x) for x in actions])
+        twin._moments[:] = state["twin_moments"]
+        twin.beta = float(state["twin_beta"])
     if vecnorm is not None:
         vecnorm.returns = state["vecnorm_returns"].copy()
         vecnorm.old_obs = obs.copy()

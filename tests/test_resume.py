@@ -27,9 +27,11 @@ class Killed(Exception):
 
 
 def _argv(out, algo):
-    """A tiny run: ``algo`` as ``ppo``/``sac``, or ``ppo+skyhook`` (a residual policy on skyhook)."""
+    """A tiny run: ``algo`` as ``ppo``/``sac``, or ``ppo+skyhook`` (a residual policy on skyhook), or
+    ``ppo@passive-fit`` (the reward relative to a passive twin, agents.twin)."""
+    algo, _, twin = algo.partition("@")
     algo, _, base = algo.partition("+")
-    return (["--residual", base] if base else []) + ["--algo", algo, "--preset", "smoke", "--timesteps", str(STEPS), "--n-envs", "2", "--out", str(out),
+    return (["--residual", base] if base else []) + (["--reward-baseline", twin] if twin else []) + ["--algo", algo, "--preset", "smoke", "--timesteps", str(STEPS), "--n-envs", "2", "--out", str(out),
             "--env", "ttb_env/TrainTrackBridge-v1", "--eval-freq", "96", "--checkpoint-freq", "64",
             "--eval-episodes", "1", "--oracle-grid", "none", "--no-progress",
             "--hyperparams", "policy_kwargs:dict(net_arch=[16])", "--env-kwargs", *SMALL]
@@ -98,7 +100,7 @@ def uninterrupted(tmp_path_factory):
 
     def get(algo):
         if algo not in runs:
-            out = tmp_path_factory.mktemp(f"full-{algo.replace('+', '-')}")
+            out = tmp_path_factory.mktemp(f"full-{algo.replace('+', '-').replace('@', '-')}")
             assert train.main(_argv(out, algo)) == 0
             runs[algo] = _record(out)
         return runs[algo]
@@ -108,7 +110,7 @@ def uninterrupted(tmp_path_factory):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("algo, kill", [("ppo", 130), ("ppo", 250), ("ppo", 400), ("sac", 70), ("sac", 300),
-                                        ("ppo+skyhook", 250)])
+                                        ("ppo+skyhook", 250), ("ppo@passive-fit", 250)])
 def test_killed_and_resumed_run_is_the_uninterrupted_run(tmp_path, monkeypatch, uninterrupted, algo, kill, capsys):
     """Killed at ``kill`` steps (after the checkpoint at the last rollout start at or past a multiple of 64:
     evaluations between it and the kill are done again) and resumed: the same files."""

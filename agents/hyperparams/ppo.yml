@@ -48,6 +48,8 @@ ttb_env/Line-v1: &ppo-line
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-1.0)"
 ttb_env/Line-v0:
   <<: *ppo-line
+ttb_env/Line-v2:   # v1 + the surveyed track ahead in the observation
+  <<: *ppo-line
 ttb_env/Viaduct-v1:
   <<: *ppo-line
 # a residual on a baseline (`train.py --residual BASE`; agents.sb3.RESIDUAL_KEY): the README's main job

@@ -147,7 +147,8 @@ def prepare(a) -> SimpleNamespace:
     reward_baseline = check_reward_baseline(a.reward_baseline)
     oracle_grid(a.oracle_grid)
     hp, n_envs, n_timesteps, norm_kwargs, noise = split_hyperparams(
-        {**load_hyperparams(a.algo, a.env, residual is not None), **parse_hyperparams(a.hyperparams)})
+        {**load_hyperparams(a.algo, a.env, residual is not None, reward_baseline != "none"),
+         **parse_hyperparams(a.hyperparams)})
     if a.preset == "smoke":
         n_timesteps = 600
         hp.update({k: v for k, v in {"n_steps": 64, "batch_size": 32, "learning_starts": 100,

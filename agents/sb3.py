@@ -45,20 +45,25 @@ def algo_class(algo: str):
 #: the suffix of a YAML key whose entry is for a residual policy (``train.py --residual``): ``<env id>:residual``.
 #: The env id's own key is the entry for training from scratch (and rl-zoo3's, which reads only that key).
 RESIDUAL_KEY = ":residual"
+#: the suffix of the entries for a run from scratch on the reward relative to a passive twin (``--reward-baseline``)
+TWIN_KEY = ":twin"
 
 
-def load_hyperparams(algo: str, env_id: str, residual: bool = False) -> dict:
+def load_hyperparams(algo: str, env_id: str, residual: bool = False, twin: bool = False) -> dict:
     """Hyperparameters of ``algo`` for ``env_id`` from ``agents/hyperparams/<algo>.yml`` (rl-zoo3 format): the
     entry ``env_id`` (from scratch), or with ``residual`` the entry ``env_id + RESIDUAL_KEY`` where the file has
-    one (else ``env_id``'s)."""
+    one (else ``env_id``'s); from scratch with ``twin`` (a reward relative to a passive twin) the entry
+    ``env_id + TWIN_KEY`` where the file has one."""
     path = HYPERPARAMS_DIR / f"{algo.lower()}.yml"
     if not path.exists():
         raise InputError(f"algo = {algo!r} is invalid: no {path.name} (valid: {list(ALGOS)})")
     table = yaml.safe_load(path.read_text())
     if residual and env_id + RESIDUAL_KEY in table:
         return dict(table[env_id + RESIDUAL_KEY])
+    if twin and not residual and env_id + TWIN_KEY in table:
+        return dict(table[env_id + TWIN_KEY])
     if env_id not in table:
-        ids = sorted(k for k in table if not k.endswith(RESIDUAL_KEY))
+        ids = sorted(k for k in table if ":" not in k)
         raise InputError(f"env = {env_id!r} has no {algo} hyperparameters; valid ids: {ids}")
     return dict(table[env_id])
 

@@ -229,7 +229,7 @@ def test_residual_and_from_scratch_runs_read_their_own_hyperparameter_entries():
     without an entry lists env ids only."""
     import yaml
 
-    from agents.sb3 import HYPERPARAMS_DIR, RESIDUAL_KEY, load_hyperparams
+    from agents.sb3 import HYPERPARAMS_DIR, RESIDUAL_KEY, TWIN_KEY, load_hyperparams
     from ttb_env.io import InputError
     from train import build_parser, prepare
 
@@ -244,6 +244,9 @@ def test_residual_and_from_scratch_runs_read_their_own_hyperparameter_entries():
     assert scratch["use_sde"] != residual["use_sde"]
     assert env + RESIDUAL_KEY not in yaml.safe_load((HYPERPARAMS_DIR / "sac.yml").read_text())
     assert hp("--algo", "sac", "--residual", "skyhook") == hp("--algo", "sac")
+    twin = hp("--algo", "ppo", "--reward-baseline", "passive-fit")  # the entry <id>:twin (agents.sb3.TWIN_KEY)
+    assert twin["n_steps"] == table[env + TWIN_KEY]["n_steps"] != scratch["n_steps"]
+    assert hp("--algo", "sac", "--reward-baseline", "passive") == hp("--algo", "sac")  # no twin entry: the id's
     with pytest.raises(InputError, match="has no ppo hyperparameters") as e:
         load_hyperparams("ppo", "ttb_env/NoSuch-v0")
-    assert env in str(e.value) and RESIDUAL_KEY not in str(e.value)
+    assert env in str(e.value) and RESIDUAL_KEY not in str(e.value) and TWIN_KEY not in str(e.value)

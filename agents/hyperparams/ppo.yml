@@ -50,6 +50,15 @@ ttb_env/Line-v0:
   <<: *ppo-line
 ttb_env/Line-v2:   # v1 + the surveyed track ahead in the observation
   <<: *ppo-line
+# from scratch on the reward relative to a passive twin (`train.py --algo ppo --reward-baseline passive-fit`,
+# agents.twin; docs/training.md): the twin cuts the noise of the returns near passive ~10x, so that 4x more
+# (smaller) updates per env step pay; without the twin these rollouts drift away from passive faster
+"ttb_env/Line-v1:twin": &ppo-line-twin
+  <<: *ppo-line
+  n_steps: 64
+  batch_size: 256
+"ttb_env/Line-v2:twin":
+  <<: *ppo-line-twin
 ttb_env/Viaduct-v1:
   <<: *ppo-line
 # a residual on a baseline (`train.py --residual BASE`; agents.sb3.RESIDUAL_KEY): the README's main job

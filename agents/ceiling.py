@@ -249,7 +249,7 @@ class _UnknownTrack:
     front axle on, a track of the same spectrum drawn with another seed (faded in over :data:`FADE` m)."""
 
     def __init__(self, planner, state, seed, options, alt_seed):
-        self.vec, self.planner = planner.vec, planner
+        self.vec = planner.vec
         ref = planner._alt_env(options, alt_seed, seed)
         self.alt = ref.get_state(records=False).tables
         self.x_cut = max(_front(state) + planner.config.preview, 0.0)

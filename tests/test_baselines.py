@@ -218,13 +218,20 @@ def test_estimator_tracks_true_velocity(env):
         assert rel < tol, (f_c, rel)
 
 
-def test_hybrid_limits(env):
-    rng = np.random.default_rng(0)
+def _random_batch(env, seed, accelerations=False):
+    """16 synthetic observations with random stroke rates (and body accelerations) and random estimator states."""
+    rng = np.random.default_rng(seed)
     obs = synthetic(env, n_envs=16)
     lay = Layout.from_env(env)
     iz, ip, _, irate, _ = lay.obs_index()
     obs[:, irate.ravel()] = rng.normal(0, 0.5, (16, irate.size))
-    st = rng.normal(0, 0.05, (16, lay.Nv, 4))
+    if accelerations:
+        obs[:, iz] = rng.normal(0, 1.0, (16, iz.size))
+    return obs, rng.normal(0, 0.05, (16, lay.Nv, 4))
+
+
+def test_hybrid_limits(env):
+    obs, st = _random_batch(env, 0)
     for variant in ("onoff", "continuous"):
         g = dict(variant=variant, c_sky=8e4, c_gnd=3e4, u_on=0.5, u_off=-0.8, f_c=0.1, u_k=-0.5)
         sky, _ = Skyhook.from_env(env, **{k: v for k, v in g.items() if k != "c_gnd"}).predict(
@@ -316,13 +323,7 @@ def test_sh_add_continuous(env):
 
 def test_sh_add_limits(env):
     """Far above every observed frequency (f_cross -> inf) the law is skyhook, on/off and continuous alike."""
-    rng = np.random.default_rng(1)
-    obs = synthetic(env, n_envs=16)
-    lay = Layout.from_env(env)
-    iz, ip, _, irate, _ = lay.obs_index()
-    obs[:, irate.ravel()] = rng.normal(0, 0.5, (16, irate.size))
-    obs[:, iz] = rng.normal(0, 1.0, (16, iz.size))
-    st = rng.normal(0, 0.05, (16, lay.Nv, 4))
+    obs, st = _random_batch(env, 1, accelerations=True)
     start = np.zeros(16, bool)
     for g in (dict(variant="onoff", u_on=0.5, u_off=-0.8), dict(variant="continuous", c_sky=8e4)):
         sky, _ = Skyhook.from_env(env, **g).predict(obs, state=st, episode_start=start)

@@ -109,14 +109,20 @@ def _write_package(base: Path, c: float) -> Path:
     return pkg
 
 
-def _probe(base: Path) -> dict:
+def _run_probe(base: Path, code: str, **env_vars) -> dict:
+    """The JSON that ``code`` prints last, run in a fresh interpreter in ``base`` (no NUMBA_* variable of ours;
+    ``env_vars`` added)."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
     env.update(PYTHONPATH=os.pathsep.join([str(base), str(REPO)]), PYTHONDONTWRITEBYTECODE="1",
-               OPENBLAS_NUM_THREADS="1", XDG_CACHE_HOME=str(base / "xdg"))
-    res = subprocess.run([sys.executable, "-c", PROBE], cwd=base, env=env, capture_output=True, text=True,
+               OPENBLAS_NUM_THREADS="1", **env_vars)
+    res = subprocess.run([sys.executable, "-c", code], cwd=base, env=env, capture_output=True, text=True,
                          timeout=120)
     assert res.returncode == 0, res.stderr
     return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def _probe(base: Path) -> dict:
+    return _run_probe(base, PROBE, XDG_CACHE_HOME=str(base / "xdg"))
 
 
 @pytest.fixture(scope="module")
@@ -254,13 +260,7 @@ print(json.dumps(dict(result=r, hits=sum(callee.value.stats.cache_hits.values())
 
 
 def _corrupt_probe(base: Path) -> dict:
-    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
-    env.update(PYTHONPATH=os.pathsep.join([str(base), str(REPO)]), PYTHONDONTWRITEBYTECODE="1",
-               OPENBLAS_NUM_THREADS="1", NUMBA_CACHE_DIR=str(base / "cache"))
-    res = subprocess.run([sys.executable, "-c", CORRUPT_PROBE], cwd=base, env=env, capture_output=True, text=True,
-                         timeout=120)
-    assert res.returncode == 0, res.stderr
-    return json.loads(res.stdout.strip().splitlines()[-1])
+    return _run_probe(base, CORRUPT_PROBE, NUMBA_CACHE_DIR=str(base / "cache"))
 
 
 @pytest.mark.parametrize("suffix", [".nbc", ".nbi"])

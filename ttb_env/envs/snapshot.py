@@ -107,17 +107,16 @@ def get_state(core, i: int = 0, records: bool = True, python: dict | None = None
     fields = {name: V[name][_block(axis, N, V[name].shape, i)].copy() for name, axis in STATE_AXES.items()}
     solver = {name: a[i].copy() for name, a in core.solver.env_state().items()}
     recs = None
-    if records:
-        n = int(min(V["rec_i"][i], V["rec_az"].shape[1]))
-        recs = {name: V[name][i, :n].copy() for name in RECORD_FIELDS} if core.records_valid[i] else None
+    if records and core.records_valid[i]:
+        n = int(min(V["rec_i"][i], V["n_tot"][i]))  # (what is recorded: final_info's records)
+        recs = {name: V[name][i, :n].copy() for name in RECORD_FIELDS}
     py = dict(python or {}, u_now=core.u_now[i].copy(), obs=core.obs[i].copy())
-    return EnvState(FORMAT, core.config_digest, core.task.config, tables, fields, solver, recs if records else None,
-                    py)
+    return EnvState(FORMAT, core.config_digest, core.task.config, tables, fields, solver, recs, py)
 
 
 def check_state(core, state) -> None:
     """Raise ``ValueError`` unless ``state`` is an :class:`EnvState` of ``core``'s configuration."""
-    if not isinstance(state, EnvState) or getattr(state, "format", None) != FORMAT:
+    if not isinstance(state, EnvState) or state.format != FORMAT:
         raise ValueError(f"state = {type(state).__name__} is invalid: valid is an EnvState of format {FORMAT} "
                          f"(env.get_state())")
     if state.digest != core.config_digest:
@@ -142,9 +141,7 @@ def set_state(core, state: EnvState, idx) -> None:
     if need > core.solver.irr.C.shape[1]:  # a longer table than this core's: grow it (rebinds: packed again)
         core.solver.irr._grow(need)
         core._checked = False
-    if state.records is not None and state.records["rec_az"].shape[0] > core.E.rec_az.shape[1]:
-        core._grow_records(state.records["rec_az"].shape[0])
-    n_tot = int(state.fields["n_tot"])
+    n_tot = int(state.fields["n_tot"])  # (the records are at most this long)
     if n_tot > core.E.rec_az.shape[1]:
         core._grow_records(n_tot)
     core._packed()  # (packed again where an array grew)

@@ -212,18 +212,12 @@ class Task:
         if isinstance(K, bool) or not isinstance(K, numbers.Integral) or not 0 <= K <= 100:
             _bad("track_preview_points", K, "an integer in [0, 100] (points per car)")
         self.track_k = int(K)
-        if not (_real(D) and 0.0 <= D <= 1000.0):
-            _bad("track_preview_distance", D, "[0, 1000] [m]")
-        h = cfg["track_preview_spacing"]
-        if not (_real(h) and 0.01 <= h <= 10.0):
-            _bad("track_preview_spacing", h, "[0.01, 10] [m]")
-        noise, pos = cfg["track_preview_noise"], cfg["track_preview_position_error"]
-        if not (_real(noise) and 0.0 <= noise <= 0.1):
-            _bad("track_preview_noise", noise, "[0, 0.1] [m] (r.m.s.)")
-        if not (_real(pos) and 0.0 <= pos <= 100.0):
-            _bad("track_preview_position_error", pos, "[0, 100] [m] (r.m.s.)")
-        self.track_spacing, self.track_noise, self.track_position_error = float(h), float(noise), float(pos)
-        self.track_x = np.linspace(0.0, float(D), K) if K > 1 else np.full(K, float(D))
+        D = _bounded("track_preview_distance", D, 0.0, 1000.0, "m")
+        self.track_spacing = _bounded("track_preview_spacing", cfg["track_preview_spacing"], 0.01, 10.0, "m")
+        self.track_noise = _bounded("track_preview_noise", cfg["track_preview_noise"], 0.0, 0.1, "m r.m.s.")
+        self.track_position_error = _bounded("track_preview_position_error", cfg["track_preview_position_error"],
+                                             0.0, 100.0, "m r.m.s.")
+        self.track_x = np.linspace(0.0, D, K) if K > 1 else np.full(K, D)
         lead = min(train.vehicle.axle_offsets)
         self.track_d = np.array([j * train.spacing + lead for j in range(train.n_vehicles)], float)
 

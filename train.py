@@ -116,6 +116,13 @@ def build_parser():
                         f"BASE: {', '.join(NAMES)})")
     p.add_argument("--residual-scale", type=float, metavar="S",
                    help="bound of the residual correction, in (0, 2] (default 0.5; needs --residual)")
+    p.add_argument("--action", default="setting", metavar="A",
+                   help="what the agent's damping actions are: 'setting' (the env's commands) or 'force' (a desired "
+                        "force per damper, realised where the damper can dissipate it: agents.force)")
+    p.add_argument("--critic", default="observation", metavar="C",
+                   help="what the value function sees in training: 'observation' (the policy's) or 'privileged' "
+                        "(also the solver state and the exact track ahead; the policy sees its observation only: "
+                        "agents.privileged)")
     p.add_argument("--reward-baseline", default="none", metavar="B",
                    help="the training reward: 'none' (the env's), 'passive' (the env's minus that of a passive "
                         "twin on the same track, agents.twin: a control variate) or 'passive-fit' (minus beta x the "
@@ -145,9 +152,15 @@ def prepare(a) -> SimpleNamespace:
     from agents.twin import check_reward_baseline
 
     reward_baseline = check_reward_baseline(a.reward_baseline)
+    action = _action_option(a, residual)
+    critic = str(a.critic).lower()
+    if critic not in ("observation", "privileged"):
+        raise InputError(f"--critic = {a.critic!r} is invalid: valid values are ['observation', 'privileged']")
+    if critic == "privileged" and a.algo not in ("ppo", "sac"):
+        raise InputError(f"--critic = 'privileged' is invalid with --algo {a.algo}: valid with ppo, sac")
     oracle_grid(a.oracle_grid)
     hp, n_envs, n_timesteps, norm_kwargs, noise = split_hyperparams(
-        {**load_hyperparams(a.algo, a.env, residual is not None, reward_baseline != "none"),
+        {**load_hyperparams(a.algo, a.env, residual is not None, reward_baseline != "none", action == "force"),
          **parse_hyperparams(a.hyperparams)})
     if a.preset == "smoke":
         n_timesteps = 600
@@ -164,7 +177,7 @@ def prepare(a) -> SimpleNamespace:
     out = check_output_folder(a.out or f"runs/{a.algo}-{a.env.split('/')[-1]}-s{a.seed}", "--out")
     return SimpleNamespace(env_kwargs=env_kwargs, hp=hp, n_envs=n_envs, n_timesteps=n_timesteps,
                            norm_kwargs=norm_kwargs, noise=noise, out=out, residual=residual,
-                           reward_baseline=reward_baseline)
+                           reward_baseline=reward_baseline, action=action, critic=critic)
 
 
 def oracle_grid(text: str):
@@ -193,6 +206,18 @@ def _residual_option(a):
     base = check_base(a.residual, "--residual")
     scale = check_scale(DEFAULT_SCALE if a.residual_scale is None else a.residual_scale, "--residual-scale")
     return base, scale
+
+
+def _action_option(a, residual) -> str:
+    """``--action setting|force`` (checked, naming the option; ``force`` excludes ``--residual``)."""
+    from agents.force import ACTIONS
+
+    action = str(a.action).lower()
+    if action not in ACTIONS:
+        raise InputError(f"--action = {a.action!r} is invalid: valid values are {list(ACTIONS)}")
+    if action == "force" and residual is not None:
+        raise InputError("--action = 'force' is invalid with --residual: a residual corrects the base's commands")
+    return action
 
 
 def check_heavy(a, plan) -> None:
@@ -237,13 +262,13 @@ def check_buffer_memory(hp, n_obs, n_act) -> None:
             raise InputError(str(e)) from None
 
 
-def make_env(env_id, n_envs, seed, env_kwargs, norm_kwargs, residual=None, reward_baseline="none"):
+def make_env(env_id, n_envs, seed, env_kwargs, norm_kwargs, residual=None, reward_baseline="none", action="setting"):
     """The training vector env and its VecNormalize (or None): the id's natively batched vector env in this
     process (:class:`agents.vecenv.SB3VecEnvAdapter`; sub-env ``i`` resets with seed ``seed + i``, as SB3's
     ``make_vec_env`` would seed ``n_envs`` copies of the single env, with the same episodes).  ``residual``
     ``(base, scale)``: wrapped in :class:`agents.residual.ResidualVecEnv` (under the VecNormalize).
     ``reward_baseline="passive"``: the reward relative to a passive twin (:class:`agents.twin.PassiveTwinVecEnv`,
-    on the adapter)."""
+    on the adapter).  ``action="force"``: force actions (:class:`agents.force.ForceVecEnv`, under the VecNormalize)."""
     import gymnasium as gym
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -259,12 +284,18 @@ def make_env(env_id, n_envs, seed, env_kwargs, norm_kwargs, residual=None, rewar
     if reward_baseline != "none":
         from agents.twin import PassiveTwinVecEnv
 
-        venv = PassiveTwinVecEnv(venv, vector_env(), fit=reward_baseline == "passive-fit")
+        venv = PassiveTwinVecEnv(venv, vector_env(), fit=reward_baseline == "passive-fit")  # policy: _run sets it
     if residual is not None:
         from agents.residual import ResidualVecEnv
 
         probe = gym.make(env_id, **env_kwargs)
         venv = ResidualVecEnv(venv, residual[0], residual[1], env=probe)
+        probe.close()
+    if action == "force":
+        from agents.force import ForceVecEnv
+
+        probe = gym.make(env_id, **env_kwargs)
+        venv = ForceVecEnv(venv, env=probe)
         probe.close()
     vecnorm = None if norm_kwargs is None else VecNormalize(venv, **norm_kwargs)
     return (venv if vecnorm is None else vecnorm), vecnorm
@@ -301,7 +332,8 @@ def _same_run(a, plan) -> None:
     prev = read_json(out / "run.json", "run.json")
     res = plan.residual or (None, None)
     for key, val in (("algo", a.algo), ("env", a.env), ("n_envs", n_envs), ("env_kwargs", env_kwargs),
-                     ("residual", res[0]), ("residual_scale", res[1]), ("reward_baseline", plan.reward_baseline)):
+                     ("residual", res[0]), ("residual_scale", res[1]), ("reward_baseline", plan.reward_baseline),
+                     ("action", plan.action)):
         if isinstance(prev, dict) and prev.get(key, val) != val:
             raise InputError(f"--resume: {out / 'run.json'} is a run of {key} = {prev[key]!r}, not {val!r}: "
                              f"give the same --{key.replace('_', '-')} (or another --out)")
@@ -442,8 +474,13 @@ def _run(a, plan, on_eval=None, final=True) -> Path:
     torch.set_num_threads(1)
     out, env_kwargs, n_envs, n_timesteps = plan.out, plan.env_kwargs, plan.n_envs, plan.n_timesteps
     ckpt = out / "checkpoint"
-    venv, vecnorm = make_env(a.env, n_envs, a.seed, env_kwargs, plan.norm_kwargs, plan.residual,
-                             plan.reward_baseline)
+    train_kwargs = env_kwargs
+    if plan.critic == "privileged":  # the training env shows the critic more; the policy sees env_kwargs' entries
+        from agents.privileged import asymmetric_policy, privileged_env_kwargs
+
+        train_kwargs = privileged_env_kwargs(env_kwargs)
+    venv, vecnorm = make_env(a.env, n_envs, a.seed, train_kwargs, plan.norm_kwargs, plan.residual,
+                             plan.reward_baseline, plan.action)
     Algo = algo_class(a.algo)
     model, cp, resumed = (resume(ckpt, Algo, venv, vecnorm, a.device, a.allow_pickle) if a.resume
                           else (None, None, None))
@@ -451,7 +488,10 @@ def _run(a, plan, on_eval=None, final=True) -> Path:
         _clear_outputs(out, "the evaluations of the run killed before its first checkpoint removed")
     run = {"algo": a.algo, "env": a.env, "env_kwargs": env_kwargs, "seed": a.seed, "n_envs": n_envs,
            "n_timesteps": n_timesteps, "hyperparams": {k: str(v) for k, v in plan.hp.items()},
-           "normalize": plan.norm_kwargs, "preset": a.preset, "reward_baseline": plan.reward_baseline}
+           "normalize": plan.norm_kwargs, "preset": a.preset, "reward_baseline": plan.reward_baseline,
+           "action": plan.action, "critic": plan.critic}
+    if plan.critic == "privileged":  # agents.evaluation.load_policy: the actor's entries of the observation
+        run.update(n_visible=_n_obs(a.env, env_kwargs), train_env_kwargs=train_kwargs)
     if plan.residual is not None:  # agents.evaluation.load_policy reads them back
         run.update(residual=plan.residual[0], residual_scale=plan.residual[1])
     atomic_write_text(out / "run.json", json.dumps(run, indent=1))
@@ -463,6 +503,9 @@ def _run(a, plan, on_eval=None, final=True) -> Path:
     else:
         kw = dict(plan.hp)
         policy = kw.pop("policy", "MlpPolicy")
+        if plan.critic == "privileged":
+            policy = asymmetric_policy(a.algo)
+            kw["policy_kwargs"] = {**kw.get("policy_kwargs", {}), "n_visible": run["n_visible"]}
         noise_obj = action_noise(plan.noise, venv.action_space.shape[0])
         if noise_obj is not None:
             kw["action_noise"] = noise_obj
@@ -471,6 +514,8 @@ def _run(a, plan, on_eval=None, final=True) -> Path:
         except (ValueError, AssertionError) as e:  # SB3 checks the hyperparameters' values here
             raise InputError(f"--hyperparams: {Algo.__name__} refuses them: {e}") from None
         done = 0
+    if plan.reward_baseline == "policy":  # agents.twin: the twin rides the model's deterministic action
+        _find_wrapper(venv, "PassiveTwinVecEnv").set_policy(_policy(model, vecnorm, a, train_kwargs, visible=False))
 
     clock = {"t0": time.time(), "offset": _wall_offset(read_eval_log(out / "eval_log.csv"))}
 
@@ -518,14 +563,40 @@ def _wall_offset(log) -> float:
         return 0.0
 
 
-def _policy(model, vecnorm, a, env_kwargs):
+def _find_wrapper(venv, name):
+    """The wrapper of class ``name`` in the VecEnv chain ``venv`` (None where absent)."""
+    while venv is not None and type(venv).__name__ != name:
+        venv = getattr(venv, "venv", None)
+    return venv
+
+
+def _n_obs(env_id, env_kwargs) -> int:
+    import gymnasium as gym
+
+    env = gym.make(env_id, **env_kwargs)
+    n = int(env.observation_space.shape[0])
+    env.close()
+    return n
+
+
+def _policy(model, vecnorm, a, env_kwargs, visible=True):
     """The trained model as a policy of the plain env: with ``--residual``, the base's action plus the
     model's scaled correction (:class:`agents.residual.ResidualPolicy`)."""
+    import gymnasium as gym
+
     from agents.evaluation import NormalizedPolicy
 
+    if visible and str(getattr(a, "critic", "observation")).lower() == "privileged":  # on the plain env
+        from agents.privileged import VisibleModel, visible_normalization
+
+        n = _n_obs(a.env, env_kwargs)
+        model, vecnorm = VisibleModel(model, n), visible_normalization(vecnorm, n)
+    if str(a.action).lower() == "force":
+        from agents.force import ForcePolicy
+
+        return ForcePolicy(model, vecnorm, env=gym.make(a.env, **env_kwargs))
     if a.residual is None:
         return NormalizedPolicy(model, vecnorm)
-    import gymnasium as gym
 
     from agents.residual import ResidualPolicy
 
@@ -590,6 +661,8 @@ def final_comparison(model, vecnorm, a, env_kwargs, out: Path, train_time: float
     seeds = list(test_seeds(a.eval_episodes))
     grid = oracle_grid(a.oracle_grid)
     label = a.algo if a.residual is None else f"{a.algo} + {a.residual} residual"
+    if str(a.action).lower() == "force":
+        label += " (force actions)"
     tasks = {}  # name -> task, longest first (the oracle's grid split over the workers)
     if grid is not None:
         half = (len(seeds) + 1) // 2

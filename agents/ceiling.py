@@ -285,6 +285,7 @@ VARIANTS = {
     "base": ({}, {}),
     "samples-x2": ({"n_samples": 32}, {}),
     "samples-x4": ({"n_samples": 64}, {}),
+    "samples-x8": ({"n_samples": 128}, {}),
     "horizon-x2": ({"horizon": 2.0, "tail": 1.0}, {}),
     "all-dampers": ({}, {"controlled": "all"}),
     **{f"preview-{d:g}m": ({"preview": float(d)}, {}) for d in (0, 50, 200)},
@@ -357,7 +358,7 @@ def study_figures(rows, out_dir) -> list:
     scen = list(dict.fromkeys(r["scenario"] for r in rows))
     by = {(r["variant"], r["scenario"]): r["gain_pct"] for r in rows}
     files = []
-    conv = [v for v in ("base", "samples-x2", "samples-x4", "horizon-x2", "all-commands", "all-commands-x2",
+    conv = [v for v in ("base", "samples-x2", "samples-x4", "samples-x8", "horizon-x2", "all-commands", "all-commands-x2",
                         "all-dampers") if any(k[0] == v for k in by)]
     fig, ax = plt.subplots(figsize=(8, 3.8))
     for j, s in enumerate(scen):
@@ -384,7 +385,7 @@ def study_figures(rows, out_dir) -> list:
     return files
 
 
-_LABELS = {"base": "16 samples", "samples-x2": "32 samples", "samples-x4": "64 samples", "horizon-x2": "2 s + 1 s tail",
+_LABELS = {"base": "16 samples", "samples-x2": "32 samples", "samples-x4": "64 samples", "samples-x8": "128 samples", "horizon-x2": "2 s + 1 s tail",
            "all-commands": "+ stiffness, 16", "all-commands-x2": "+ stiffness, 32", "all-dampers": "all dampers"}
 
 

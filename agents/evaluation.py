@@ -79,7 +79,8 @@ def load_policy(spec: str, env, device: str = "auto", allow_pickle: bool = False
     ``allow_pickle`` (unpickling runs code).  A model trained on another env is refused before it
     predicts: the env id of its ``run.json`` (in its folder or the one above) and its observation and
     action spaces must match ``env``'s.  A model of ``train.py --residual`` (``residual`` in its
-    ``run.json``) comes as :class:`agents.residual.ResidualPolicy`: the base's action plus its correction.  ``model.zip`` itself is stable-baselines3's format, which holds
+    ``run.json``) comes as :class:`agents.residual.ResidualPolicy`: the base's action plus its correction; one of ``train.py --action force``
+    as :class:`agents.force.ForcePolicy`.  ``model.zip`` itself is stable-baselines3's format, which holds
     cloudpickled objects: load only models from a trusted source.  Errors are
     :class:`~ttb_env.io.InputError` (a ``ValueError``) naming the policy; other spaces than ``env``'s:
     :class:`~ttb_env.io.NotApplicable`.  ``any_id``: accept a model of another env id whose spaces match
@@ -105,12 +106,23 @@ def load_policy(spec: str, env, device: str = "auto", allow_pickle: bool = False
     if model is None:
         raise InputError(f"policy = {spec!r}: could not load it with any of {algos}: {type(err).__name__}: "
                          f"{' '.join(str(err).split())}")
+    n_train_obs = model.observation_space.shape
+    if run and run.get("critic") == "privileged":  # train.py --critic privileged: the actor's entries only
+        from .privileged import VisibleModel, visible_normalization
+
+        model = VisibleModel(model, int(run["n_visible"]))
     check_model_env(model, env, spec, run.get("env") if run and not any_id else None)
-    vecnorm = _load_normalization(path, spec, env, allow_pickle)
+    vecnorm = _load_normalization(path, spec, n_train_obs, allow_pickle)
+    if run and run.get("critic") == "privileged":
+        vecnorm = visible_normalization(vecnorm, model.observation_space.shape[0])
     if run and run.get("residual"):  # trained by train.py --residual: the base's action + the model's correction
         from .residual import ResidualPolicy
 
         return ResidualPolicy(model, run["residual"], run.get("residual_scale", 0.5), vecnorm, env=env)
+    if run and run.get("action") == "force":  # trained by train.py --action force: its forces, realised
+        from .force import ForcePolicy
+
+        return ForcePolicy(model, vecnorm, env=env)
     return NormalizedPolicy(model, vecnorm)
 
 
@@ -158,8 +170,9 @@ def load_benchmark_policy(spec: str, env, allow_pickle: bool = False):
     return load_policy(spec, env, allow_pickle=allow_pickle, any_id=True)
 
 
-def _load_normalization(path: Path, spec: str, env, allow_pickle: bool):
-    """The normalisation statistics next to the model ``path`` (None if there are none)."""
+def _load_normalization(path: Path, spec: str, obs_shape, allow_pickle: bool):
+    """The normalisation statistics next to the model ``path`` (None if there are none), of observations of
+    ``obs_shape`` (the model's)."""
     from . import normalization
 
     js, pkl = path.with_name(normalization.FILE), path.with_name(normalization.LEGACY_FILE)
@@ -174,9 +187,9 @@ def _load_normalization(path: Path, spec: str, env, allow_pickle: bool):
     else:
         return None
     shape = tuple(np.shape(vn.obs_rms.mean))
-    if vn.norm_obs and shape != tuple(env.observation_space.shape):
+    if vn.norm_obs and shape != tuple(obs_shape):
         raise InputError(f"policy = {spec!r}: its normalisation statistics are of observations of shape {shape}, the "
-                         f"env's are {tuple(env.observation_space.shape)}")
+                         f"model's are {tuple(obs_shape)}")
     return vn
 
 

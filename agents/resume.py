@@ -55,6 +55,14 @@ def _chain(model):
     return vecnorm, residual, adapter
 
 
+def _force(model):
+    """The model's :class:`agents.force.ForceVecEnv` (``--action force``), or None."""
+    env = model.get_env()
+    while env is not None and type(env).__name__ != "ForceVecEnv":
+        env = getattr(env, "venv", None)
+    return env
+
+
 def _twin(model):
     """The model's :class:`agents.twin.PassiveTwinVecEnv` (``--reward-baseline``), or None."""
     env = model.get_env()
@@ -160,6 +168,9 @@ def restore_envs(model, state: dict) -> None:
     if vecnorm is not None:
         vecnorm.returns = state["vecnorm_returns"].copy()
         vecnorm.old_obs = obs.copy()
+    force = _force(model)
+    if force is not None:  # agents.force maps the next actions on the replayed observations
+        force._obs = obs.copy()
     if residual is not None:
         residual._state = state["residual_state"].copy() if meta.get("residual") else None
         residual._base_action = state["residual_base_action"].copy()

@@ -47,19 +47,24 @@ def algo_class(algo: str):
 RESIDUAL_KEY = ":residual"
 #: the suffix of the entries for a run from scratch on the reward relative to a passive twin (``--reward-baseline``)
 TWIN_KEY = ":twin"
+#: suffix of the entry that a run with force actions (``train.py --action force``, :mod:`agents.force`) reads
+FORCE_KEY = ":force"
 
 
-def load_hyperparams(algo: str, env_id: str, residual: bool = False, twin: bool = False) -> dict:
+def load_hyperparams(algo: str, env_id: str, residual: bool = False, twin: bool = False, force: bool = False) -> dict:
     """Hyperparameters of ``algo`` for ``env_id`` from ``agents/hyperparams/<algo>.yml`` (rl-zoo3 format): the
     entry ``env_id`` (from scratch), or with ``residual`` the entry ``env_id + RESIDUAL_KEY`` where the file has
     one (else ``env_id``'s); from scratch with ``twin`` (a reward relative to a passive twin) the entry
-    ``env_id + TWIN_KEY`` where the file has one."""
+    ``env_id + TWIN_KEY`` where the file has one; from scratch with ``force`` actions the entry ``env_id + FORCE_KEY``
+    before that, where the file has one."""
     path = HYPERPARAMS_DIR / f"{algo.lower()}.yml"
     if not path.exists():
         raise InputError(f"algo = {algo!r} is invalid: no {path.name} (valid: {list(ALGOS)})")
     table = yaml.safe_load(path.read_text())
     if residual and env_id + RESIDUAL_KEY in table:
         return dict(table[env_id + RESIDUAL_KEY])
+    if force and not residual and env_id + FORCE_KEY in table:
+        return dict(table[env_id + FORCE_KEY])
     if twin and not residual and env_id + TWIN_KEY in table:
         return dict(table[env_id + TWIN_KEY])
     if env_id not in table:

@@ -30,8 +30,9 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvWrapper
 
 from ttb_env.io import InputError
 
-#: ``train.py --reward-baseline``: ``none`` (the env's reward) or ``passive`` (relative to a passive twin)
-REWARD_BASELINES = ("none", "passive", "passive-fit")
+#: ``train.py --reward-baseline``: ``none`` (the env's reward), ``passive`` / ``passive-fit`` (relative to a passive
+#: twin) or ``policy`` (relative to a twin that rides the policy's own deterministic action: :class:`PassiveTwinVecEnv`)
+REWARD_BASELINES = ("none", "passive", "passive-fit", "policy")
 #: ``passive-fit``: weight of each vector step in the running moments of the rewards [-], steps at ``beta = 1``
 FIT_RATE = 1e-3
 FIT_WARMUP = 100
@@ -59,6 +60,9 @@ class PassiveTwinVecEnv(VecEnvWrapper):
     def __init__(self, venv, twin, fit: bool = False):
         super().__init__(venv)
         self.fit = bool(fit)
+        self.policy = None       # set_policy: the twin rides this policy's deterministic action, else passive
+        self._policy_state = None
+        self._policy_start = np.ones(venv.num_envs, bool)
         self.beta = 1.0
         self._moments = np.zeros(5)  # running E[r], E[r_twin], E[r r_twin], E[r_twin^2] and the step count
         if twin.num_envs != venv.num_envs:
@@ -89,6 +93,23 @@ class PassiveTwinVecEnv(VecEnvWrapper):
         self.twin._held[idx] = False
         self.twin._started = True
         self._twin_done[idx] = False
+        self._policy_start[idx] = True
+
+    def set_policy(self, policy) -> None:
+        """Let the twin ride ``policy`` (an object with SB3's ``predict`` on raw observations of the plain env,
+        e.g. the model being trained as :func:`train._policy` gives it) deterministically instead of passive:
+        ``r' = r - r_twin`` is then the effect of the exploration noise alone, the track's part cancelled
+        (common random numbers).  The twin's reward never depends on the actions the learner samples, so the
+        policy gradient stays unbiased."""
+        self.policy = policy
+
+    def _twin_actions(self):
+        if self.policy is None:
+            return self._zero
+        act, self._policy_state = self.policy.predict(self.twin.core.obs.copy(), state=self._policy_state,
+                                                      episode_start=self._policy_start.copy(), deterministic=True)
+        self._policy_start[:] = False
+        return np.asarray(act, np.float64).reshape(self._zero.shape)
 
     def reset(self):
         obs = self.venv.reset()
@@ -102,13 +123,13 @@ class PassiveTwinVecEnv(VecEnvWrapper):
         self._reset_twin(np.arange(self.num_envs))
         for t in range(int(n.max(initial=0))):
             active = (n > t) & ~self._twin_done
-            _, done, _ = self.twin._step_core(self._zero, active)
+            _, done, _ = self.twin._step_core(self._twin_actions(), active)
             self._twin_done |= done
 
     def step_wait(self):
         obs, rew, done, infos = self.venv.step_wait()
         active = ~self._twin_done
-        r_twin, twin_done, _ = self.twin._step_core(self._zero, active)
+        r_twin, twin_done, _ = self.twin._step_core(self._twin_actions(), active)
         r_twin = r_twin.astype(rew.dtype)  # the adapter's float32: passive's own reward cancels exactly
         self._twin_done |= twin_done
         if self.fit:

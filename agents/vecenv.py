@@ -10,6 +10,9 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 from ttb_env.envs.vector import TrainTrackBridgeVectorEnv
 
 
+_MISSING = object()
+
+
 class SB3VecEnvAdapter(VecEnv):
     """Stable-Baselines3 ``VecEnv`` over a :class:`TrainTrackBridgeVectorEnv` (or its constructor kwargs).
 
@@ -135,8 +138,8 @@ class SB3VecEnvAdapter(VecEnv):
         return indices
 
     def get_attr(self, attr_name, indices=None):
-        val = getattr(self.venv, attr_name, None)
-        if val is None:
+        val = getattr(self.venv, attr_name, _MISSING)
+        if val is _MISSING:
             val = getattr(self.venv.task, attr_name)
         out = []
         for i in self._indices(indices):

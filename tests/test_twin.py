@@ -51,7 +51,7 @@ def test_passive_policy_has_zero_relative_reward():
 
 def test_reward_baseline_option_checked():
     assert check_reward_baseline("Passive") == "passive"
-    with pytest.raises(InputError, match=r"--reward-baseline = 'twin' is invalid: valid values are \['none', 'passive', 'passive-fit'\]"):
+    with pytest.raises(InputError, match=r"--reward-baseline = 'twin' is invalid: valid values are \['none', 'passive', 'passive-fit', 'policy'\]"):
         check_reward_baseline("twin")
 
 

@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """Train an SB3 agent on a ttb_env environment and compare it with passive and skyhook suspensions.
 
-    python train.py                                  # default: PPO on ttb_env/Line-v1 (16 batched envs), ~10 min
+    python train.py                                  # default: PPO from scratch on ttb_env/Line-v2 (force actions,
+                                                     # a passive twin; 16 batched envs), ~6 min
+    python train.py --residual skyhook               # PPO as a correction on skyhook
     python train.py --preset long                    # full strength (1M steps, ~45 min)
     python train.py --algo ppo_lstm --residual skyhook   # a policy with memory (RecurrentPPO)
     python train.py --out runs/x --resume            # continue an interrupted run from its last checkpoint
@@ -116,17 +118,20 @@ def build_parser():
                         f"BASE: {', '.join(NAMES)})")
     p.add_argument("--residual-scale", type=float, metavar="S",
                    help="bound of the residual correction, in (0, 2] (default 0.5; needs --residual)")
-    p.add_argument("--action", default="setting", metavar="A",
+    p.add_argument("--action", default=None, metavar="A",
                    help="what the agent's damping actions are: 'setting' (the env's commands) or 'force' (a desired "
-                        "force per damper, realised where the damper can dissipate it: agents.force)")
+                        "force per damper, realised where the damper can dissipate it: agents.force); default: force "
+                        "from scratch, setting with --residual")
     p.add_argument("--critic", default="observation", metavar="C",
                    help="what the value function sees in training: 'observation' (the policy's) or 'privileged' "
                         "(also the solver state and the exact track ahead; the policy sees its observation only: "
                         "agents.privileged)")
-    p.add_argument("--reward-baseline", default="none", metavar="B",
+    p.add_argument("--reward-baseline", default=None, metavar="B",
                    help="the training reward: 'none' (the env's), 'passive' (the env's minus that of a passive "
-                        "twin on the same track, agents.twin: a control variate) or 'passive-fit' (minus beta x the "
-                        "twin's, beta fitted to the rewards); evaluations unchanged")
+                        "twin on the same track, agents.twin: a control variate), 'passive-fit' (minus beta x the "
+                        "twin's, beta fitted to the rewards) or 'policy' (minus that of a twin riding the policy's "
+                        "deterministic action); evaluations unchanged; default: passive-fit from scratch, none with "
+                        "--residual")
     return p
 
 
@@ -151,13 +156,15 @@ def prepare(a) -> SimpleNamespace:
     residual = _residual_option(a)
     from agents.twin import check_reward_baseline
 
-    reward_baseline = check_reward_baseline(a.reward_baseline)
+    # from scratch the recipe that learns (docs/training.md, "Force actions"); a residual corrects the base's commands
+    reward_baseline = check_reward_baseline(a.reward_baseline or ("none" if residual else "passive-fit"))
     action = _action_option(a, residual)
     critic = str(a.critic).lower()
     if critic not in ("observation", "privileged"):
         raise InputError(f"--critic = {a.critic!r} is invalid: valid values are ['observation', 'privileged']")
     if critic == "privileged" and a.algo not in ("ppo", "sac"):
         raise InputError(f"--critic = 'privileged' is invalid with --algo {a.algo}: valid with ppo, sac")
+    a.action, a.reward_baseline, a.critic = action, reward_baseline, critic  # the defaults resolved, for the run
     oracle_grid(a.oracle_grid)
     hp, n_envs, n_timesteps, norm_kwargs, noise = split_hyperparams(
         {**load_hyperparams(a.algo, a.env, residual is not None, reward_baseline != "none", action == "force"),
@@ -212,7 +219,7 @@ def _action_option(a, residual) -> str:
     """``--action setting|force`` (checked, naming the option; ``force`` excludes ``--residual``)."""
     from agents.force import ACTIONS
 
-    action = str(a.action).lower()
+    action = str(a.action or ("setting" if residual else "force")).lower()
     if action not in ACTIONS:
         raise InputError(f"--action = {a.action!r} is invalid: valid values are {list(ACTIONS)}")
     if action == "force" and residual is not None:
@@ -586,12 +593,12 @@ def _policy(model, vecnorm, a, env_kwargs, visible=True):
 
     from agents.evaluation import NormalizedPolicy
 
-    if visible and str(getattr(a, "critic", "observation")).lower() == "privileged":  # on the plain env
+    if visible and a.critic == "privileged":  # on the plain env
         from agents.privileged import VisibleModel, visible_normalization
 
         n = _n_obs(a.env, env_kwargs)
         model, vecnorm = VisibleModel(model, n), visible_normalization(vecnorm, n)
-    if str(a.action).lower() == "force":
+    if a.action == "force":
         from agents.force import ForcePolicy
 
         return ForcePolicy(model, vecnorm, env=gym.make(a.env, **env_kwargs))
@@ -654,14 +661,14 @@ def final_comparison(model, vecnorm, a, env_kwargs, out: Path, train_time: float
     validation; the tasks run in two worker processes (one with fewer than 8 episodes)."""
     import os
 
-    from agents.evaluation import comparison_table, evaluate_task, save_results
+    from agents.evaluation import comparison_table, evaluate_task, save_results, stored_ceiling_lines
     from ttb_env.io import read_json
     from ttb_env.seeds import test_seeds
 
     seeds = list(test_seeds(a.eval_episodes))
     grid = oracle_grid(a.oracle_grid)
     label = a.algo if a.residual is None else f"{a.algo} + {a.residual} residual"
-    if str(a.action).lower() == "force":
+    if a.action == "force":
         label += " (force actions)"
     tasks = {}  # name -> task, longest first (the oracle's grid split over the workers)
     if grid is not None:
@@ -702,6 +709,11 @@ def final_comparison(model, vecnorm, a, env_kwargs, out: Path, train_time: float
     # the residual's base (when not a row already), the final and the best-on-validation model
     results.update({k: v for k, v in got.items() if isinstance(k, str) and k not in results})
     table = comparison_table(results, "passive")
+    from agents.ceiling import STORED, stored_ceiling
+
+    if STORED.exists():  # the planner costs ~10^2 env steps a step: its stored benchmark result, labelled so
+        trained = [k for k in results if k.startswith(label)]
+        table = "\n".join([table, *stored_ceiling_lines(results, trained, stored_ceiling())])
     header = (f"{a.algo} on {a.env}, {model.num_timesteps} training steps ({train_time / 60:.1f} min), "
               f"{len(seeds)} held-out episodes (seeds {seeds[0]}..{seeds[-1]}); mean ± std, "
               f"improvements are paired means on the same episodes")

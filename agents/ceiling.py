@@ -24,9 +24,11 @@ in over :data:`FADE` m, smoothly), so ``preview = 0`` is the no-preview ceiling 
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -244,6 +246,40 @@ def from_name(name: str) -> CeilingPolicy:
     return CeilingPolicy(NAMES[name.lower()])
 
 
+#: the ceiling's stored benchmark result, for tables that cannot afford the planner (train.py's final table):
+#: skyhook's and the ceiling's a_w [m/s²] on every scenario of a suite's run (``python -m agents.ceiling --store
+#: results/standard-v2``, from ``ttb bench --suite standard-v2 --policy skyhook --policy ceiling ...``)
+STORED = Path(__file__).with_name("data") / "ceiling-standard-v2.json"
+
+
+def store_benchmark(results_dir, path=STORED) -> Path:
+    """Write :data:`STORED` from a benchmark output folder's ``episodes.json`` (skyhook and ceiling rows)."""
+    from ttb_env.io import atomic_write_text, read_json
+
+    data = read_json(Path(results_dir) / "episodes.json", "episodes.json")
+    by = {}
+    for e in data["episodes"]:
+        by.setdefault(e["policy"], {})[e["scenario"]] = e["a_w"]
+    if "ceiling" not in by or "skyhook" not in by:
+        raise ValueError(f"results_dir = {str(results_dir)!r} is invalid: its episodes.json has no skyhook and "
+                         f"ceiling rows (run ttb bench with --policy skyhook --policy ceiling)")
+    rows = [{"scenario": s, "skyhook_a_w": by["skyhook"][s], "ceiling_a_w": a}
+            for s, a in sorted(by["ceiling"].items()) if s in by["skyhook"]]
+    out = {"suite": data["suite"], "planner": asdict(CeilingConfig()), "episodes": rows}
+    atomic_write_text(Path(path), json.dumps(out, indent=1) + "\n")
+    return Path(path)
+
+
+def stored_ceiling(path=STORED) -> dict:
+    """The stored result (:data:`STORED`) with ``below_skyhook_pct``: the ceiling's a_w below skyhook's, mean of the
+    paired per-scenario ratios and its 95 % percentile-bootstrap CI over the scenarios ``(mean, low, high)`` [%]."""
+    from ttb_env.benchmark.runner import bootstrap_ci
+
+    data = json.loads(Path(path).read_text())
+    pct = [100.0 * (1.0 - e["ceiling_a_w"] / e["skyhook_a_w"]) for e in data["episodes"]]
+    return {**data, "below_skyhook_pct": bootstrap_ci(pct)}
+
+
 class _UnknownTrack:
     """The planner's future beyond the preview: the candidate sub-envs ride, from ``preview`` m ahead of the
     front axle on, a track of the same spectrum drawn with another seed (faded in over :data:`FADE` m)."""
@@ -417,10 +453,15 @@ def _main(argv=None):
     ap.add_argument("--scenarios", nargs="+", default=list(STUDY_SCENARIOS))
     ap.add_argument("--out", default="results/ceiling_study.jsonl")
     ap.add_argument("--n-jobs", type=int, default=1)
+    ap.add_argument("--store", default=None, metavar="RESULTS",
+                    help="only store a benchmark run's skyhook and ceiling rows (RESULTS/episodes.json) as the ceiling "
+                         "that train.py's table quotes, and exit")
     ap.add_argument("--figures", default=None, metavar="DIR",
                     help="afterwards, draw the study's figures into DIR and print its table")
     args = ap.parse_args(argv)
-    from pathlib import Path
+    if args.store:
+        print(f"wrote {store_benchmark(args.store)}")
+        return 0
 
     from joblib import Parallel, delayed
 

@@ -108,14 +108,35 @@ def time_to_level(run: Run, level: float) -> tuple[int, float] | None:
     return int(run.timesteps[i]), float(run.wall_s[i])
 
 
+#: issue 32's target: this share of skyhook's a_w improvement over passive
+TARGET_SHARE = 0.9
+
+
+def target_level(refs: dict, share: float = TARGET_SHARE) -> float | None:
+    """The validation a_w [m/s²] at ``share`` of skyhook's improvement over passive (None without both levels)."""
+    if "passive" not in refs or "skyhook" not in refs:
+        return None
+    return refs["passive"] - share * (refs["passive"] - refs["skyhook"])
+
+
+def share_of_skyhook(run: Run, a_w: float) -> float | None:
+    """``(a_w,passive - a_w) / (a_w,passive - a_w,skyhook)`` on the run's validation seeds [-]."""
+    if "passive" not in run.refs or "skyhook" not in run.refs:
+        return None
+    return (run.refs["passive"] - a_w) / (run.refs["passive"] - run.refs["skyhook"])
+
+
 def summary_table(groups: dict[str, list[Run]], reference: str = "skyhook") -> str:
     """Markdown: per group the seeds, the final and the best-so-far validation a_w (mean [95 % CI] over the
     seeds), the final one against ``reference``'s on the same seeds [%], the final model against
     ``reference`` on the held-out test episodes (:func:`test_vs`, mean [95 % CI] over the seeds) and per seed
-    when it first reached ``reference``'s validation level (steps, wall time)."""
+    when it first reached ``reference``'s validation level (steps, wall time); the final and best share of
+    skyhook's improvement over passive on the validation seeds, and when each seed first reached
+    :data:`TARGET_SHARE` of it."""
     lines = [f"| agent | seeds | final validation a_w [m/s²] | best validation a_w [m/s²] | final vs {reference} | "
-             f"test: final vs {reference} | test: best vs {reference} | reached {reference} (steps, wall) |",
-             "|---|---|---|---|---|---|---|---|"]
+             f"test: final vs {reference} | test: best vs {reference} | reached {reference} (steps, wall) | "
+             f"share of skyhook's gain: final, best | reached {TARGET_SHARE:.0%} of it (steps, wall) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for name, runs in groups.items():
         final = mean_ci([r.a_w[-1] for r in runs])
         best = mean_ci([r.a_w.min() for r in runs])
@@ -126,13 +147,29 @@ def summary_table(groups: dict[str, list[Run]], reference: str = "skyhook") -> s
             tv = [t for t in (test_vs(r, reference, model) for r in runs) if t is not None]
             test_txt.append(fmt_pct_ci(mean_ci(tv)) if tv else "—")
         test_txt = " | ".join(test_txt)
-        hits = []
+        hits, target_hits = [], []
         for r in runs:
             t = time_to_level(r, r.refs[reference]) if reference in r.refs else None
-            hits.append("never" if t is None else (f"{t[0]} ({t[1]:.0f} s)" if math.isfinite(t[1]) else f"{t[0]}"))
+            hits.append(_hit(t))
+            level = target_level(r.refs)
+            target_hits.append("—" if level is None else _hit(time_to_level(r, level)))
+        shares = [(share_of_skyhook(r, r.a_w[-1]), share_of_skyhook(r, r.a_w.min())) for r in runs]
+        share_txt = ("—" if shares[0][0] is None else
+                     f"{_pct(mean_ci([f for f, _ in shares]))}, {_pct(mean_ci([b for _, b in shares]))}")
         lines.append(f"| {name} | {len(runs)} | {final[0]:.4f} [{final[1]:.4f}, {final[2]:.4f}] | "
-                     f"{best[0]:.4f} [{best[1]:.4f}, {best[2]:.4f}] | {vs_txt} | {test_txt} | {'; '.join(hits)} |")
+                     f"{best[0]:.4f} [{best[1]:.4f}, {best[2]:.4f}] | {vs_txt} | {test_txt} | {'; '.join(hits)} | "
+                     f"{share_txt} | {'; '.join(target_hits)} |")
     return "\n".join(lines)
+
+
+def _hit(t) -> str:
+    return "never" if t is None else (f"{t[0]} ({t[1]:.0f} s)" if math.isfinite(t[1]) else f"{t[0]}")
+
+
+def _pct(ci) -> str:
+    """A share (mean, low, high) as ``m % [l, h]`` (one seed: ``m %``)."""
+    m, lo, hi = (100 * v for v in ci)
+    return f"{m:.0f} %" if lo == hi else f"{m:.0f} % [{lo:.0f}, {hi:.0f}]"
 
 
 def plot(groups: dict[str, list[Run]], path) -> None:
@@ -159,6 +196,11 @@ def plot(groups: dict[str, list[Run]], path) -> None:
         col, ls = styles.get(name, ("k", "--"))
         for a in ax:
             a.axhline(v, color=col, ls=ls, lw=1, label=f"{name} ({v:.4f})" if a is ax[0] else None)
+    level = target_level(refs)
+    if level is not None:
+        for a in ax:
+            a.axhline(level, color="tab:red", ls=(0, (1, 3)), lw=1,
+                      label=f"{TARGET_SHARE:.0%} of skyhook's gain ({level:.4f})" if a is ax[0] else None)
     # the range of the curves and of the best baseline (the others, far above, are in the legend)
     best = min(refs.values(), default=lo)
     lo, hi = min(lo, best), max(hi, best)

@@ -343,6 +343,34 @@ def comparison_table(results: dict[str, list[dict]], reference: str = "passive",
     return "\n".join(lines)
 
 
+def stored_ceiling_lines(results: dict[str, list[dict]], agents, stored: dict, second: str = "skyhook") -> list:
+    """What a table without the planner says of the ceiling: a row of :func:`comparison_table`'s columns with the
+    stored ceiling's a_w below ``second`` (skyhook; :func:`agents.ceiling.stored_ceiling`, other episodes, labelled
+    so), and for each name of ``agents`` its gap closed between skyhook and the ceiling, estimated as its paired
+    a_w improvement over skyhook on these episodes divided by the stored ceiling's (1: the ceiling's level, 0:
+    skyhook's, < 0: worse than skyhook)."""
+    m, lo, hi = stored["below_skyhook_pct"]
+    n_cols = 12 if second in results else 11
+    cells = ["—"] * (n_cols - 1)
+    if second in results:
+        cells[5] = f"+{m:.1f} % [{lo:.1f}, {hi:.1f}]"
+    label = (f"ceiling (stored: `{stored['suite']}`, {len(stored['episodes'])} other episodes, "
+             f"{stored['planner']['n_samples']} samples)")
+    lines = [f"| {label} | " + " | ".join(cells) + " |"]
+    if second not in results:
+        return lines
+    gaps = []
+    for name in agents:
+        if name in results:
+            g = paired_improvement(results[name], results[second])
+            gaps.append(f"{name}: {g[0] / m:+.2f} [{g[1] / m:+.2f}, {g[2] / m:+.2f}]")
+    if gaps:
+        lines += ["", f"Gap closed between {second} and the ceiling (the a_w improvement over {second} on these "
+                      f"episodes / the stored ceiling's {m:.1f} %; an estimate: the ceiling did not ride these "
+                      f"episodes): " + "; ".join(gaps)]
+    return lines
+
+
 def save_results(results: dict[str, list[dict]], folder, table: str) -> None:
     """Write ``evaluation.json``, ``evaluation.csv`` and ``evaluation.md`` atomically."""
     folder = Path(folder)

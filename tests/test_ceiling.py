@@ -105,3 +105,37 @@ def test_damping_only_plans_leave_the_stiffness_to_skyhook(env):
     assert len(np.unique(tried[..., half:].reshape(len(tried), -1), axis=0)) > 4  # (the damping explored)
     with pytest.raises(ValueError, match="commands = 'springs' is invalid"):
         CeilingConfig(commands="springs")
+
+
+def test_stored_ceiling_and_the_gap_closed_estimate_of_a_table(tmp_path):
+    """agents.ceiling.store_benchmark / stored_ceiling: skyhook's and the ceiling's a_w per scenario from a
+    benchmark run, the paired ratio's mean; agents.evaluation.stored_ceiling_lines: a trained agent's gap closed
+    estimated as its improvement over skyhook divided by the stored ceiling's."""
+    import json
+
+    from agents.ceiling import STORED, store_benchmark, stored_ceiling
+    from agents.evaluation import stored_ceiling_lines
+
+    sky = {"a": 0.03, "b": 0.05, "c": 0.04}
+    cei = {"a": 0.028, "b": 0.045, "c": 0.039}
+    eps = ([{"policy": "skyhook", "scenario": k, "a_w": v} for k, v in sky.items()]
+           + [{"policy": "ceiling", "scenario": k, "a_w": v} for k, v in cei.items()]
+           + [{"policy": "passive", "scenario": k, "a_w": 2 * v} for k, v in sky.items()])
+    (tmp_path / "episodes.json").write_text(json.dumps({"suite": "x", "episodes": eps}))
+    st = stored_ceiling(store_benchmark(tmp_path, tmp_path / "stored.json"))
+    want = np.mean([100 * (1 - cei[k] / sky[k]) for k in sky])
+    m, lo, hi = st["below_skyhook_pct"]
+    assert m == pytest.approx(want, rel=1e-12) and lo <= m <= hi and len(st["episodes"]) == 3
+    with pytest.raises(ValueError, match="no skyhook and ceiling rows"):
+        (tmp_path / "p").mkdir()
+        (tmp_path / "p" / "episodes.json").write_text(json.dumps({"suite": "x", "episodes": eps[6:]}))
+        store_benchmark(tmp_path / "p", tmp_path / "p.json")
+    # a table: an agent 0.5 x the ceiling's improvement below skyhook on every episode closes half the gap
+    res = {"skyhook": [{"seed": s, "a_w": 0.03 + 0.001 * s} for s in range(5)]}
+    res["agent"] = [{"seed": e["seed"], "a_w": e["a_w"] * (1 - 0.005 * m)} for e in res["skyhook"]]
+    lines = stored_ceiling_lines(res, ["agent"], st)
+    assert lines[0].startswith("| ceiling (stored: `x`, 3 other episodes")
+    assert "agent: +0.50 [+0.50, +0.50]" in lines[-1]
+    # the repository's stored result (standard-v2): the ceiling below skyhook on every scenario's mean
+    repo = stored_ceiling(STORED)
+    assert repo["suite"] == "standard-v2" and len(repo["episodes"]) == 17 and repo["below_skyhook_pct"][1] > 0

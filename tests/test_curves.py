@@ -44,6 +44,11 @@ def test_curve_time_to_skyhook_and_table(tmp_path):
     # final a_w vs skyhook: a 0.031 -> -3.3 %, b 0.030 -> 0 %
     assert "-1.7 %" in table
     assert "| — | — |" in table                               # no evaluation.json: no test columns
+    # issue 32's target, 90 % of skyhook's gain over passive (0.06 -> 0.03): a_w <= 0.033
+    assert curves.target_level(a.refs) == pytest.approx(0.033)
+    assert "| 20 (9 s); 30 (12 s) |" in table
+    assert curves.share_of_skyhook(a, 0.031) == pytest.approx(29 / 30)
+    assert "| 98 % [" in table
     test = {"skyhook": [{"seed": 1000, "a_w": 0.02}, {"seed": 1001, "a_w": 0.04}],
             "ppo (trained)": [{"seed": 1001, "a_w": 0.03}, {"seed": 1000, "a_w": 0.021}]}
     (tmp_path / "a" / "evaluation.json").write_text(json.dumps(test))

@@ -181,6 +181,10 @@ def _one_line_error(r, prog, *names):
     (["--env-kwargs", "speed_range"], ["--env-kwargs", "speed_range"]),
     (["--env-kwargs", "render_mode=human"], ["--env-kwargs", "render_mode", "'human'"]),
     (["--out", str(ROOT / "train.py")], ["--out", "is a file"]),
+    (["--action", "torque"], ["--action", "'torque'", "setting", "force"]),
+    (["--action", "force", "--residual", "skyhook"], ["--action", "--residual"]),
+    (["--critic", "oracle"], ["--critic", "'oracle'", "privileged"]),
+    (["--critic", "privileged", "--algo", "td3"], ["--critic", "td3"]),
 ])
 def test_train_option_errors_are_one_line_before_any_work(tmp_path, argv, names):
     out = tmp_path / "run"
@@ -236,16 +240,27 @@ def test_residual_and_from_scratch_runs_read_their_own_hyperparameter_entries():
     def hp(*argv):
         return prepare(build_parser().parse_args(list(argv))).hp
 
+    from ttb_env.envs.config import DEFAULT_ENV_ID
+
     table = yaml.safe_load((HYPERPARAMS_DIR / "ppo.yml").read_text())
-    env = "ttb_env/Line-v1"
+    env = DEFAULT_ENV_ID
     scratch, residual = hp("--algo", "ppo"), hp("--algo", "ppo", "--residual", "skyhook")
     for key in ("use_sde", "n_steps", "batch_size", "n_epochs", "gamma"):
-        assert scratch[key] == table[env][key] and residual[key] == table[env + RESIDUAL_KEY][key], key
+        assert residual[key] == table[env + RESIDUAL_KEY][key], key
     assert scratch["use_sde"] != residual["use_sde"]
     assert env + RESIDUAL_KEY not in yaml.safe_load((HYPERPARAMS_DIR / "sac.yml").read_text())
     assert hp("--algo", "sac", "--residual", "skyhook") == hp("--algo", "sac")
-    twin = hp("--algo", "ppo", "--reward-baseline", "passive-fit")  # the entry <id>:twin (agents.sb3.TWIN_KEY)
-    assert twin["n_steps"] == table[env + TWIN_KEY]["n_steps"] != scratch["n_steps"]
+    # from scratch the defaults are force actions and the passive twin: the entry <id>:force (agents.sb3.FORCE_KEY)
+    from agents.sb3 import FORCE_KEY
+
+    for key in ("target_kl", "n_steps", "batch_size"):
+        assert scratch[key] == table[env + FORCE_KEY][key], key
+    assert scratch["policy_kwargs"]["net_arch"] == {"pi": [], "vf": [256, 256]}   # a linear actor
+    plain = hp("--algo", "ppo", "--action", "setting", "--reward-baseline", "none")
+    for key in ("use_sde", "n_steps", "batch_size", "n_epochs", "gamma"):
+        assert plain[key] == table[env][key], key
+    twin = hp("--algo", "ppo", "--action", "setting", "--reward-baseline", "passive-fit")  # <id>:twin (TWIN_KEY)
+    assert twin["n_steps"] == table[env + TWIN_KEY]["n_steps"] != plain["n_steps"]
     assert hp("--algo", "sac", "--reward-baseline", "passive") == hp("--algo", "sac")  # no twin entry: the id's
     with pytest.raises(InputError, match="has no ppo hyperparameters") as e:
         load_hyperparams("ppo", "ttb_env/NoSuch-v0")

@@ -59,6 +59,19 @@ ttb_env/Line-v2:   # v1 + the surveyed track ahead in the observation
   batch_size: 256
 "ttb_env/Line-v2:twin":
   <<: *ppo-line-twin
+# from scratch with force actions (`train.py --action force`, agents.force: skyhook is then a linear law) and the
+# passive twin: a linear actor (no hidden layer; the force laws of skyhook and of the passive damper are in its
+# class), the twin's rollouts, and updates stopped at an approx_kl of 0.03 (without it the policy jumped back
+# to worse than passive after reaching 0.047 m/s^2; docs/training.md, "Force actions")
+"ttb_env/Line-v1:force": &ppo-line-force
+  <<: *ppo-line-twin
+  # the README's main job (`python3 train.py`): 300 rollouts of 64 x 16 steps, ~4 min of training on 2 cores;
+  # at 1 M steps (--timesteps 1003520) the three seeds of docs/training.md reach 62 % of skyhook's gain
+  n_timesteps: !!float 3.072e5
+  target_kl: 0.03
+  policy_kwargs: "dict(net_arch=dict(pi=[], vf=[256, 256]), log_std_init=-1.0)"
+"ttb_env/Line-v2:force":
+  <<: *ppo-line-force
 ttb_env/Viaduct-v1:
   <<: *ppo-line
 # a residual on a baseline (`train.py --residual BASE`; agents.sb3.RESIDUAL_KEY): the README's main job
@@ -78,6 +91,8 @@ ttb_env/Viaduct-v1:
   learning_rate: lin_8.36e-5
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128], vf=[128, 128]), log_std_init=-0.76)"
 "ttb_env/Line-v0:residual":
+  <<: *ppo-line-residual
+"ttb_env/Line-v2:residual":   # the same on v2: the residual also reads the surveyed track ahead
   <<: *ppo-line-residual
 "ttb_env/Viaduct-v1:residual":
   <<: *ppo-line-residual

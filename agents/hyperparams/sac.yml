@@ -33,6 +33,8 @@ ttb_env/Line-v1: &sac-line
   gradient_steps: 1
   learning_rate: !!float 5.52e-4
   policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-1.49)"
+ttb_env/Line-v2:   # v1 + the surveyed track ahead in the observation (the default id)
+  <<: *sac-line
 ttb_env/Line-v0:
   <<: *sac-line
 ttb_env/Viaduct-v1:

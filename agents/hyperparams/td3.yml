@@ -23,6 +23,8 @@ ttb_env/Line-v1: &td3-line
   n_envs: 8
   train_freq: 1             # per vector step: 8 env steps
   gradient_steps: 4
+ttb_env/Line-v2:   # v1 + the surveyed track ahead in the observation (the default id)
+  <<: *td3-line
 ttb_env/Line-v0:
   <<: *td3-line
 ttb_env/Viaduct-v1:

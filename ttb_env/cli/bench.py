@@ -20,9 +20,11 @@ DEFAULT_LOADER = "agents.evaluation:load_benchmark_policy"
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``bench`` on the ``ttb`` parser's ``subparsers``."""
     b = subparsers.add_parser("bench", help="run a benchmark suite for several policies; JSON, CSV, leaderboard, plots")
-    b.add_argument("--suite", default="standard-v1",
-                   help="suite: standard-v1 (the default: lines, the v1 ids, the best-constant oracle), smoke, "
-                        "standard (= standard-v0), lines, or an id such as lines-v0 (default %(default)s)")
+    b.add_argument("--suite", default="standard-v2",
+                   help="suite: standard-v2 (the default: standard-v1's scenarios on the v2 ids, the track ahead "
+                        "observed; the gap closed to the ceiling where it runs), standard-v1 (lines, the v1 ids, the "
+                        "best-constant oracle), smoke, standard (= standard-v0), lines, or an id such as lines-v0 "
+                        "(default %(default)s)")
     b.add_argument("--policy", action="append", required=True,
                    help="a policy name of the loader (the default's: agents.evaluation.policies_by_name(), e.g. passive, softest, "
                         "skyhook, sh-add, ceiling) or an SB3 model .zip; repeat for several")
@@ -33,7 +35,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     b.add_argument("--no-progress", action="store_true")
     b.add_argument("--oracle", action=argparse.BooleanOptionalAction, default=None,
                    help="add the best-constant oracle row (per scenario, the constant (u_k, u_c) of a grid with the "
-                        "lowest a_w; default: the suite's choice, on for standard-v1)")
+                        "lowest a_w; default: the suite's choice, on for standard-v1 and standard-v2)")
     b.add_argument("--oracle-grid", default="5x7", metavar="NKxNC",
                    help="the oracle's grid: NK stiffness x NC damping commands evenly spaced over [-1, 1], each "
                         "in [1, 101] (default %(default)s)")

@@ -112,20 +112,21 @@ ENV_CONFIGS = {
     # a 10 x 24 m viaduct (650 m) around its resonance speeds v = f1 L / i (72.9, 48.6 m/s)
     "ttb_env/Viaduct-v0": dict(_VIADUCT),
     # ---- v1: the same tasks with suspensions as built (actuator lags and rate limits, bump stops) and the
-    # actual settings in the observation; Line-v1 is the default for training and benchmarks
+    # actual settings in the observation
     "ttb_env/Line-v1": {**_LINE, **_AS_BUILT},
     "ttb_env/Viaduct-v1": {**_VIADUCT, **_AS_BUILT},
     "ttb_env/TrainTrackBridge-v1": dict(_AS_BUILT),
     "ttb_env/FullCarComfort-v1": {**_FULLCAR, **_AS_BUILT},
     # ---- v2: the v1 tasks with the surveyed track ahead of every car in the observation (a survey with errors:
-    # noise and a position error per episode; not the ridden rail, no deck deflection)
+    # noise and a position error per episode; not the ridden rail, no deck deflection); Line-v2 is the default for
+    # training and benchmarks (the clairvoyant ceiling: with the track ahead 3-13 % below skyhook, without <= 1.6 %)
     "ttb_env/Line-v2": {**_LINE, **_AS_BUILT, **_TRACK_PREVIEW},
     "ttb_env/Viaduct-v2": {**_VIADUCT, **_AS_BUILT, **_TRACK_PREVIEW},
     "ttb_env/TrainTrackBridge-v2": {**_AS_BUILT, **_TRACK_PREVIEW},
 }
 
 #: the id that training, the benchmark and the README use by default
-DEFAULT_ENV_ID = "ttb_env/Line-v1"
+DEFAULT_ENV_ID = "ttb_env/Line-v2"
 
 
 def approach_length_auto(train_length: float, l0_min: float) -> float:

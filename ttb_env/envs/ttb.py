@@ -180,10 +180,11 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
       for both backends (same trajectories to 1e-12, ``tests/test_trajectories.py``); new ``info`` keys
       (``suspension_k/c``, ``wheel_unloading``, bump-stop counts, ``nmv_z``, ``cc_z_max``) with the same dynamics.
     * v1: suspensions as built: ``actuator="lag"`` (the actual settings observed) and ``bump_stops=True``;
-      ``ttb_env/Line-v1`` is the default id for training and benchmarks.
+      ``ttb_env/Line-v1`` was the default id for training and benchmarks until v2.
     * v2 (``Line-v2``, ``Viaduct-v2``, ``TrainTrackBridge-v2``): v1 plus the surveyed track ahead of every car
       in the observation (``track_preview_points=10`` over ``track_preview_distance``; a survey with errors:
-      ``docs/environments.md``, "Track preview").
+      ``docs/environments.md``, "Track preview"); ``ttb_env/Line-v2`` is the default id for training and
+      benchmarks (the same dynamics as ``Line-v1``).
     """
 
     #: (``gymnasium.make(..., render_mode="human")`` shows the rgb_array frames in gymnasium's pygame viewer)

@@ -181,6 +181,18 @@ def test_smoke_suite_reproducible_and_cli_outputs(tmp_path):
     with pytest.raises(SystemExit) as e:   # a loader that does not exist fails before any episode runs
         main(["bench", "--suite", "smoke", "--policy", "passive", "--out", str(out), "--loader", "agents.nope:f"])
     assert e.value.code == 2
+    # --stored: an earlier run's rows of other policies join this run's outputs, as they were
+    out2 = tmp_path / "res2"
+    assert main(["bench", "--suite", "smoke", "--policy", "passive", "--out", str(out2), "--no-progress",
+                 "--n-jobs", "1", "--no-oracle", "--stored", str(out / "episodes.json")]) == 0
+    eps2 = json.loads((out2 / "episodes.json").read_text())["episodes"]
+    assert _numbers([e for e in eps2 if e["policy"] in ("passive", "skyhook")]) == _numbers(a)
+    assert "skyhook" in (out2 / "leaderboard.md").read_text()
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({"suite": "standard-v2", "episodes": []}))
+    with pytest.raises(SystemExit) as e:   # another suite's episodes: refused, naming the file
+        main(["bench", "--suite", "smoke", "--policy", "passive", "--out", str(out2), "--stored", str(other)])
+    assert e.value.code == 2
 
 
 def test_dask_local_cluster_gives_the_same_numbers():

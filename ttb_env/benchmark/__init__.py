@@ -21,13 +21,15 @@ from .suites import SUITES, BenchScenario, Suite, get_suite, suite_names
 
 
 def bench(suite_name, policies, out, backend="joblib", n_jobs=-1, address=None, loader=None, progress=True,
-          oracle=None):
+          oracle=None, stored=None):
     """Run ``suite_name`` for ``policies`` and write every output to ``out``; returns the episodes and
     the wall time [s].
 
     ``policies``: a mapping ``{name: policy or factory(env)}``, or names / model paths with
     ``loader(spec, env) -> policy`` (:func:`~ttb_env.benchmark.runner.policy_makers`).  ``oracle``: the
     best-constant oracle row (:func:`~ttb_env.benchmark.runner.run_suite`; None: the suite's default).
+    ``stored``: the episodes of earlier runs of the same suite (``episodes.json``'s ``episodes``); the rows of
+    policies not run now join the outputs (e.g. the clairvoyant ceiling's, an hour of CPU), paired as they are.
     """
     import time
 
@@ -50,6 +52,8 @@ def bench(suite_name, policies, out, backend="joblib", n_jobs=-1, address=None, 
         if best is not None:
             hist[ORACLE_NAME] = run_episode(ORACLE_NAME, ConstantCommand(best["u_k"], best["u_c"]), sc, record=True)
         worst = {"scenario": name, "episodes": hist}
+    ran = {e["policy"] for e in eps}
+    eps = eps + [e for e in (stored or []) if e["policy"] not in ran]
     write_all(suite, eps, out, worst, wall, ref)
     return eps, wall
 

@@ -39,6 +39,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     b.add_argument("--oracle-grid", default="5x7", metavar="NKxNC",
                    help="the oracle's grid: NK stiffness x NC damping commands evenly spaced over [-1, 1], each "
                         "in [1, 101] (default %(default)s)")
+    b.add_argument("--stored", action="append", default=[], metavar="EPISODES_JSON",
+                   help="the episodes.json of an earlier run of the same suite: its rows of policies not run now "
+                        "join the leaderboard (e.g. the ceiling's, an hour of CPU); repeat for several")
     b.add_argument("--loader", default=DEFAULT_LOADER, metavar="MODULE:FUNCTION",
                    help="turns each --policy into a policy, called as FUNCTION(spec, env) in the workers "
                         "(default %(default)s: the baselines and SB3 models; SB3 model files hold cloudpickled "
@@ -59,6 +62,22 @@ def load_loader(name: str):
         return getattr(importlib.import_module(mod), fn)
     except (ImportError, AttributeError) as e:
         raise ValueError(f"--loader = {name!r} is invalid: {e}") from None
+
+
+def read_stored(path, suite) -> list:
+    """The episodes of ``path`` (an ``episodes.json`` of ``ttb bench``), refused unless of ``suite`` and its
+    scenarios (a clear error naming the file)."""
+    from ..io import read_json
+
+    data = read_json(Path(path), "--stored")
+    if not isinstance(data, dict) or data.get("suite") != suite.id or not isinstance(data.get("episodes"), list):
+        raise ValueError(f"--stored = {str(path)!r} is invalid: not the episodes.json of a {suite.id} run "
+                         f"(its suite: {data.get('suite') if isinstance(data, dict) else None!r})")
+    names = {s.name for s in suite.scenarios}
+    bad = sorted({e.get("scenario") for e in data["episodes"]} - names)
+    if bad:
+        raise ValueError(f"--stored = {str(path)!r} is invalid: scenarios {bad[:3]} are not {suite.id}'s")
+    return data["episodes"]
 
 
 def check_policies(suite_name: str, policies, loader) -> None:
@@ -101,8 +120,9 @@ def run(a) -> int:
     if a.allow_pickle:
         loader = functools.partial(loader, allow_pickle=True)
     check_policies(a.suite, a.policy, loader)
+    stored = [e for path in a.stored for e in read_stored(path, suite)]
     eps, wall = bench(a.suite, a.policy, a.out, a.backend, a.n_jobs, a.address, loader=loader,
-                      progress=not a.no_progress, oracle=oracle)
+                      progress=not a.no_progress, oracle=oracle, stored=stored)
     print((Path(a.out) / "leaderboard.md").read_text())
     print(f"{len(eps)} episodes in {wall:.1f} s; results in {a.out}", file=sys.stderr)
     return 0

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 import numpy as np
+from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from agents.baselines import Layout
 from ttb_env.envs.observation import multiple_to_command
@@ -104,43 +105,30 @@ class ForceEnv(gym.Wrapper):
         return obs, r, term, trunc, info
 
 
-def __getattr__(name):  # ForceVecEnv is built on first use, so that this module imports without SB3
-    if name == "ForceVecEnv":
-        cls = _make_force_vecenv()
-        globals()["ForceVecEnv"] = cls
-        return cls
-    raise AttributeError(name)
+class ForceVecEnv(VecEnvWrapper):
+    """The force-command wrapper of an SB3 ``VecEnv`` (e.g. :class:`agents.vecenv.SB3VecEnvAdapter`); ``env``: a
+    single env of the same id and keywords (its layout).  A sub-env reset by the VecEnv maps its next action on
+    the new episode's first observation, which ``step_wait`` returns."""
 
+    def __init__(self, venv, env):
+        _check_box(venv.action_space, "action space")
+        super().__init__(venv)
+        self.layout = Layout.from_env(env)
+        self._obs = None
 
-def _make_force_vecenv():
-    from stable_baselines3.common.vec_env import VecEnvWrapper
+    def reset(self):
+        self._obs = self.venv.reset()
+        return self._obs
 
-    class ForceVecEnv(VecEnvWrapper):
-        """The force-command wrapper of an SB3 ``VecEnv`` (e.g. :class:`agents.vecenv.SB3VecEnvAdapter`);
-        ``env``: a single env of the same id and keywords (its layout).  A sub-env reset by the VecEnv maps
-        its next action on the new episode's first observation, which ``step_wait`` returns."""
+    def step_async(self, actions):
+        if self._obs is None:
+            raise RuntimeError("ForceVecEnv: call reset() before step()")
+        self.venv.step_async(force_to_command(self._obs, np.reshape(actions, (self.num_envs, -1)), self.layout))
 
-        def __init__(self, venv, env):
-            _check_box(venv.action_space, "action space")
-            super().__init__(venv)
-            self.layout = Layout.from_env(env)
-            self._obs = None
-
-        def reset(self):
-            self._obs = self.venv.reset()
-            return self._obs
-
-        def step_async(self, actions):
-            if self._obs is None:
-                raise RuntimeError("ForceVecEnv: call reset() before step()")
-            self.venv.step_async(force_to_command(self._obs, np.reshape(actions, (self.num_envs, -1)), self.layout))
-
-        def step_wait(self):
-            obs, rew, dones, infos = self.venv.step_wait()
-            self._obs = obs
-            return obs, rew, dones, infos
-
-    return ForceVecEnv
+    def step_wait(self):
+        obs, rew, dones, infos = self.venv.step_wait()
+        self._obs = obs
+        return obs, rew, dones, infos
 
 
 class ForcePolicy:

@@ -171,7 +171,7 @@ def test_sigkill_and_resume_keep_the_validation(tmp_path):
     assert best["mean_return"] == pytest.approx(log["mean_return"].max(), rel=1e-5)
     assert best["timesteps"] == int(log["timesteps"][np.argmax(log["mean_return"])])
     res = json.loads((out / "evaluation.json").read_text())
-    assert f"ppo (best on validation, {best['timesteps']} steps)" in res
+    assert f"ppo (force actions) (best on validation, {best['timesteps']} steps)" in res
     assert {p.name for p in out.iterdir()} == RUN_FILES
     assert {p.name for p in (out / "best").iterdir()} == {"model.zip", "vecnormalize.json", "best.json"}
     assert [c.steps for c in _newest(out)] == [256, 192]         # the last two checkpoints

@@ -44,10 +44,10 @@ def test_train_save_load_resume_evaluate(tmp_path, algo):
     res = json.loads((out / "evaluation.json").read_text())
     oracle = "best constant (oracle, u_k = -1 x 7 u_c)"
     if algo == "td3":  # no oracle: softest is a row of its own, once
-        assert set(res) == {"passive", "softest (constant)", "skyhook", "hybrid", "sh-add", f"{algo} (trained)"}
+        assert set(res) == {"passive", "softest (constant)", "skyhook", "hybrid", "sh-add", f"{algo} (force actions) (trained)"}
     else:
         assert set(res) == {"passive", "softest (constant)", "skyhook", "hybrid", "sh-add", oracle,
-                            f"{algo} (trained)"}
+                            f"{algo} (force actions) (trained)"}
         # softest (-1, -1) is on the oracle's grid: chosen after the episode, the oracle is never worse
         assert all(o["a_w"] <= s["a_w"] * (1 + 1e-12) for o, s in zip(res[oracle], res["softest (constant)"]))
     # resume to a larger budget: continues from the checkpoint, does not restart
@@ -128,7 +128,7 @@ def test_best_model_on_validation_seeds_is_kept(tmp_path):
     assert best["timesteps"] == int(log["timesteps"][np.argmax(log["mean_return"])])
     assert np.all(np.diff(log["wall_s"]) > 0) and log["wall_s"][0] > 0   # training wall time at each validation
     res = json.loads((out / "evaluation.json").read_text())
-    assert f"ppo (best on validation, {best['timesteps']} steps)" in res
+    assert f"ppo (force actions) (best on validation, {best['timesteps']} steps)" in res
     assert [e["seed"] for e in res["skyhook"]] == list(range(1000, 1008))
     oracle = res["best constant (oracle, u_k = -1 x 7 u_c)"]
     assert [e["seed"] for e in oracle] == list(range(1000, 1008))      # the two halves of the grid, in order

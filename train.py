@@ -378,8 +378,9 @@ def _clear_outputs(out: Path, why: str) -> None:
         print(f"{PROG}: {out}: {why}", file=sys.stderr)
 
 
-def _load_checkpoint(cp, Algo, venv, vecnorm, device, allow_pickle):
-    """Load the verified checkpoint ``cp`` into a model on ``venv`` (and ``vecnorm``); any failure raises."""
+def _load_checkpoint(cp, Algo, venv, vecnorm, device, allow_pickle, on_model=None):
+    """Load the verified checkpoint ``cp`` into a model on ``venv`` (and ``vecnorm``); any failure raises.
+    ``on_model(model)`` runs once the model and its statistics are loaded, before the envs are replayed."""
     from agents import normalization, resume
     from agents.checkpoints import LEGACY_REPLAY, load_replay_buffer
 
@@ -409,15 +410,17 @@ def _load_checkpoint(cp, Algo, venv, vecnorm, device, allow_pickle):
               f"model but is not the uninterrupted run", file=sys.stderr)
         return model, None
     state = resume.load(ts)
+    if on_model is not None:
+        on_model(model)
     resume.restore_envs(model, state)
     return model, state
 
 
-def resume(ckpt: Path, Algo, venv, vecnorm, device, allow_pickle):
+def resume(ckpt: Path, Algo, venv, vecnorm, device, allow_pickle, on_model=None):
     """``(model, checkpoint, training state)`` of the newest good checkpoint under ``ckpt`` (the training envs
     replayed to its state: :mod:`agents.resume`), or ``(None, None, None)`` when there is none; a bad one
     (state, checksum, load, replay) falls back to the one before, with a one-line message.  All bad:
-    :class:`~ttb_env.io.InputError` naming each."""
+    :class:`~ttb_env.io.InputError` naming each.  ``on_model``: :func:`_load_checkpoint`'s."""
     from agents.checkpoints import find_checkpoints, verify
 
     cps = find_checkpoints(ckpt)
@@ -428,7 +431,7 @@ def resume(ckpt: Path, Algo, venv, vecnorm, device, allow_pickle):
     for i, cp in enumerate(cps):
         try:
             verify(cp, allow_pickle)
-            model, state = _load_checkpoint(cp, Algo, venv, vecnorm, device, allow_pickle)
+            model, state = _load_checkpoint(cp, Algo, venv, vecnorm, device, allow_pickle, on_model)
         except Exception as e:  # noqa: BLE001 - any failure to load makes the checkpoint unusable
             reason = f"{type(e).__name__}: {e}" if not isinstance(e, InputError) else str(e)
             reason = " ".join(reason.split())
@@ -489,7 +492,15 @@ def _run(a, plan, on_eval=None, final=True) -> Path:
     venv, vecnorm = make_env(a.env, n_envs, a.seed, train_kwargs, plan.norm_kwargs, plan.residual,
                              plan.reward_baseline, plan.action)
     Algo = algo_class(a.algo)
-    model, cp, resumed = (resume(ckpt, Algo, venv, vecnorm, a.device, a.allow_pickle) if a.resume
+    def ride_twin(m):  # agents.twin, --reward-baseline policy: the twin rides the model's deterministic action
+        _find_wrapper(venv, "PassiveTwinVecEnv").set_policy(_policy(m, vecnorm, a, train_kwargs, visible=False))
+
+    if a.resume and plan.reward_baseline == "policy":
+        print(f"{PROG}: --reward-baseline policy: the twin's current episodes are replayed with the checkpoint's "
+              f"policy (not those that rode them): the resumed run is close to, not bit for bit, the "
+              f"uninterrupted one", file=sys.stderr)
+    model, cp, resumed = (resume(ckpt, Algo, venv, vecnorm, a.device, a.allow_pickle,
+                                 ride_twin if plan.reward_baseline == "policy" else None) if a.resume
                           else (None, None, None))
     if a.resume and cp is None:  # killed before its first checkpoint: its evaluations are done again
         _clear_outputs(out, "the evaluations of the run killed before its first checkpoint removed")
@@ -521,8 +532,8 @@ def _run(a, plan, on_eval=None, final=True) -> Path:
         except (ValueError, AssertionError) as e:  # SB3 checks the hyperparameters' values here
             raise InputError(f"--hyperparams: {Algo.__name__} refuses them: {e}") from None
         done = 0
-    if plan.reward_baseline == "policy":  # agents.twin: the twin rides the model's deterministic action
-        _find_wrapper(venv, "PassiveTwinVecEnv").set_policy(_policy(model, vecnorm, a, train_kwargs, visible=False))
+    if plan.reward_baseline == "policy":
+        ride_twin(model)
 
     clock = {"t0": time.time(), "offset": _wall_offset(read_eval_log(out / "eval_log.csv"))}
 

@@ -4,7 +4,7 @@
     python train.py                                  # default: PPO from scratch on ttb_env/Line-v2 (force actions,
                                                      # a passive twin; 16 batched envs), ~6 min
     python train.py --residual skyhook               # PPO as a correction on skyhook
-    python train.py --preset long                    # full strength (1M steps, ~45 min)
+    python train.py --preset long                    # 5x the entry's budget (from scratch 1.5 M steps, ~25 min)
     python train.py --algo ppo_lstm --residual skyhook   # a policy with memory (RecurrentPPO)
     python train.py --out runs/x --resume            # continue an interrupted run from its last checkpoint
     python train.py evaluate runs/x/model.zip --episodes 20   # evaluate a saved model (see evaluate.py)

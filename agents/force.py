@@ -4,9 +4,10 @@ A semi-active damper can only dissipate: its force is ``c v_rel`` with ``c`` in 
 ``v_rel`` the stroke rate.  Skyhook asks for the force ``F = c_sky v_b`` (``v_b`` the body's absolute
 velocity) and realises it where the damper can; in the env's command, a damping multiple, that is the
 nonlinear, sign-switching law ``clip(c_sky v_b / (c0 v_rel))``, which a policy network must learn from noisy
-returns.  As a force demand it is linear in the observation, and so is the passive damper (``c0 v_rel``).  This is the *clipped-optimal* realisation of
-semi-active control (Dyke, Spencer, Sain & Carlson, Smart Mater. Struct. 5, 1996): the controller computes a
-desired force, the device follows it where it can dissipate it and sits at its softest setting elsewhere.
+returns.  As a force demand it is linear in the observation, and so is the passive damper (``c0 v_rel``).
+This is the *clipped-optimal* realisation of semi-active control (Dyke, Spencer, Sain & Carlson, Smart Mater.
+Struct. 5, 1996): the controller computes a desired force, the device follows it where it can dissipate it and
+sits at its softest setting elsewhere.
 
 The agent's action ``[u_k, f]`` in ``[-1, 1]^(2 n)`` (``n`` = ``Nv n_ctrl`` controlled elements, the env's
 order) gives the env the command ``[u_k, u_c]`` with, for each element,
@@ -18,7 +19,7 @@ order) gives the env the command ``[u_k, u_c]`` with, for each element,
 
 with ``v_rel`` the stroke rate observed at the control instant (the controller's measurement: the same
 signal skyhook uses), ``c0`` the element's passive damping and ``c_lo, c_hi`` the env's ``c_range``.
-:data:`F_REF` [N] is the force of the passive damper at the stroke-rate scale of the observation
+``F_REF`` [N] (:func:`force_scale`) is the force of the passive damper at the stroke-rate scale of the observation
 (``c0 RATE_SCALE``, per element).  ``f`` is the force asked for beyond the passive damper's, so that the zero
 action is the passive suspension, as the env's zero command is.  The stiffness commands ``u_k`` pass unchanged.
 

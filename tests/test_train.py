@@ -249,7 +249,7 @@ def test_residual_and_from_scratch_runs_read_their_own_hyperparameter_entries():
         assert residual[key] == table[env + RESIDUAL_KEY][key], key
     assert scratch["use_sde"] != residual["use_sde"]
     assert env + RESIDUAL_KEY not in yaml.safe_load((HYPERPARAMS_DIR / "sac.yml").read_text())
-    assert hp("--algo", "sac", "--residual", "skyhook") == hp("--algo", "sac")
+    assert hp("--algo", "sac", "--residual", "skyhook") == hp("--algo", "sac", "--action", "setting")
     # from scratch the defaults are force actions and the passive twin: the entry <id>:force (agents.sb3.FORCE_KEY)
     from agents.sb3 import FORCE_KEY
 
@@ -261,7 +261,7 @@ def test_residual_and_from_scratch_runs_read_their_own_hyperparameter_entries():
         assert plain[key] == table[env][key], key
     twin = hp("--algo", "ppo", "--action", "setting", "--reward-baseline", "passive-fit")  # <id>:twin (TWIN_KEY)
     assert twin["n_steps"] == table[env + TWIN_KEY]["n_steps"] != plain["n_steps"]
-    assert hp("--algo", "sac", "--reward-baseline", "passive") == hp("--algo", "sac")  # no twin entry: the id's
+    assert hp("--algo", "sac", "--reward-baseline", "passive") == hp("--algo", "sac")  # sac.yml has no twin entry: the :force one either way
     with pytest.raises(InputError, match="has no ppo hyperparameters") as e:
         load_hyperparams("ppo", "ttb_env/NoSuch-v0")
     assert env in str(e.value) and RESIDUAL_KEY not in str(e.value) and TWIN_KEY not in str(e.value)

@@ -37,6 +37,14 @@ ttb_env/Line-v2:   # v1 + the surveyed track ahead in the observation (the defau
   <<: *sac-line
 ttb_env/Line-v0:
   <<: *sac-line
+# from scratch with force actions and the passive twin (train.py's defaults without --residual): a linear actor, as
+# PPO's :force entry, and gamma 0.99 (docs/training.md, "Force actions"; SAC moved around passive's level there)
+"ttb_env/Line-v1:force": &sac-line-force
+  <<: *sac-line
+  gamma: 0.99
+  policy_kwargs: "dict(net_arch=dict(pi=[], qf=[256, 256]), log_std_init=-1.0)"
+"ttb_env/Line-v2:force":
+  <<: *sac-line-force
 ttb_env/Viaduct-v1:
   <<: *sac-line
 ttb_env/TrainTrackBridge-v1:

@@ -324,7 +324,7 @@ VARIANTS = {
     "samples-x8": ({"n_samples": 128}, {}),
     "horizon-x2": ({"horizon": 2.0, "tail": 1.0}, {}),
     "all-dampers": ({}, {"controlled": "all"}),
-    **{f"preview-{d:g}m": ({"preview": float(d)}, {}) for d in (0, 50, 200)},
+    **{f"preview-{d:g}m": ({"preview": float(d)}, {}) for d in (0, 25, 50, 100, 200)},
     # offsets on every command (the stiffness too): twice the dimensions, and far less found with them
     "all-commands": ({"commands": "all"}, {}),
     "all-commands-x2": ({"commands": "all", "n_samples": 32}, {}),

@@ -493,7 +493,9 @@ def _run(a, plan, on_eval=None, final=True) -> Path:
                              plan.reward_baseline, plan.action)
     Algo = algo_class(a.algo)
     def ride_twin(m):  # agents.twin, --reward-baseline policy: the twin rides the model's deterministic action
-        _find_wrapper(venv, "PassiveTwinVecEnv").set_policy(_policy(m, vecnorm, a, train_kwargs, visible=False))
+        from agents.vecenv import find_wrapper
+
+        find_wrapper(venv, "PassiveTwinVecEnv").set_policy(_policy(m, vecnorm, a, train_kwargs, visible=False))
 
     if a.resume and plan.reward_baseline == "policy":
         print(f"{PROG}: --reward-baseline policy: the twin's current episodes are replayed with the checkpoint's "
@@ -581,13 +583,6 @@ def _wall_offset(log) -> float:
         return 0.0
 
 
-def _find_wrapper(venv, name):
-    """The wrapper of class ``name`` in the VecEnv chain ``venv`` (None where absent)."""
-    while venv is not None and type(venv).__name__ != name:
-        venv = getattr(venv, "venv", None)
-    return venv
-
-
 def _n_obs(env_id, env_kwargs) -> int:
     import gymnasium as gym
 
@@ -604,10 +599,10 @@ def _policy(model, vecnorm, a, env_kwargs, visible=True):
 
     from agents.evaluation import NormalizedPolicy
 
-    if visible and a.critic == "privileged":  # on the plain env
+    if visible and a.critic == "privileged":  # on the plain env: the actor's entries (agents.privileged)
         from agents.privileged import VisibleModel, visible_normalization
 
-        n = _n_obs(a.env, env_kwargs)
+        n = model.policy.n_visible
         model, vecnorm = VisibleModel(model, n), visible_normalization(vecnorm, n)
     if a.action == "force":
         from agents.force import ForcePolicy
@@ -724,7 +719,7 @@ def final_comparison(model, vecnorm, a, env_kwargs, out: Path, train_time: float
 
     if STORED.exists():  # the planner costs ~10^2 env steps a step: its stored benchmark result, labelled so
         trained = [k for k in results if k.startswith(label)]
-        table = "\n".join([table, *stored_ceiling_lines(results, trained, stored_ceiling())])
+        table = "\n".join([table, *stored_ceiling_lines(table, results, trained, stored_ceiling())])
     header = (f"{a.algo} on {a.env}, {model.num_timesteps} training steps ({train_time / 60:.1f} min), "
               f"{len(seeds)} held-out episodes (seeds {seeds[0]}..{seeds[-1]}); mean ± std, "
               f"improvements are paired means on the same episodes")

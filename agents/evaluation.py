@@ -107,13 +107,14 @@ def load_policy(spec: str, env, device: str = "auto", allow_pickle: bool = False
         raise InputError(f"policy = {spec!r}: could not load it with any of {algos}: {type(err).__name__}: "
                          f"{' '.join(str(err).split())}")
     n_train_obs = model.observation_space.shape
-    if run and run.get("critic") == "privileged":  # train.py --critic privileged: the actor's entries only
+    privileged = bool(run) and run.get("critic") == "privileged"
+    if privileged:  # train.py --critic privileged: the actor's entries only
         from .privileged import VisibleModel, visible_normalization
 
         model = VisibleModel(model, int(run["n_visible"]))
     check_model_env(model, env, spec, run.get("env") if run and not any_id else None)
     vecnorm = _load_normalization(path, spec, n_train_obs, allow_pickle)
-    if run and run.get("critic") == "privileged":
+    if privileged:
         vecnorm = visible_normalization(vecnorm, model.observation_space.shape[0])
     if run and run.get("residual"):  # trained by train.py --residual: the base's action + the model's correction
         from .residual import ResidualPolicy
@@ -343,17 +344,19 @@ def comparison_table(results: dict[str, list[dict]], reference: str = "passive",
     return "\n".join(lines)
 
 
-def stored_ceiling_lines(results: dict[str, list[dict]], agents, stored: dict, second: str = "skyhook") -> list:
-    """What a table without the planner says of the ceiling: a row of :func:`comparison_table`'s columns with the
-    stored ceiling's a_w below ``second`` (skyhook; :func:`agents.ceiling.stored_ceiling`, other episodes, labelled
-    so), and for each name of ``agents`` its gap closed between skyhook and the ceiling, estimated as its paired
-    a_w improvement over skyhook on these episodes divided by the stored ceiling's (1: the ceiling's level, 0:
-    skyhook's, < 0: worse than skyhook)."""
+def stored_ceiling_lines(table: str, results: dict[str, list[dict]], agents, stored: dict,
+                         second: str = "skyhook") -> list:
+    """What a table without the planner says of the ceiling: a row of ``table``'s columns (a
+    :func:`comparison_table` of ``results``) with the stored ceiling's a_w below ``second`` (skyhook;
+    :func:`agents.ceiling.stored_ceiling`, other episodes, labelled so) in its column, and for each name of
+    ``agents`` its gap closed between skyhook and the ceiling, estimated as its paired a_w improvement over skyhook
+    on these episodes divided by the stored ceiling's (1: the ceiling's level, 0: skyhook's, < 0: worse)."""
     m, lo, hi = stored["below_skyhook_pct"]
-    n_cols = 12 if second in results else 11
-    cells = ["—"] * (n_cols - 1)
-    if second in results:
-        cells[5] = f"+{m:.1f} % [{lo:.1f}, {hi:.1f}]"
+    columns = [c.strip() for c in table.splitlines()[0].strip().strip("|").split("|")]
+    cells = ["—"] * (len(columns) - 1)
+    vs_second = f"a_w vs {second} [95 % CI]"
+    if vs_second in columns:
+        cells[columns.index(vs_second) - 1] = f"+{m:.1f} % [{lo:.1f}, {hi:.1f}]"
     label = (f"ceiling (stored: `{stored['suite']}`, {len(stored['episodes'])} other episodes, "
              f"{stored['planner']['n_samples']} samples)")
     lines = [f"| {label} | " + " | ".join(cells) + " |"]

@@ -55,22 +55,11 @@ def _chain(model):
     return vecnorm, residual, adapter
 
 
-def _force(model):
-    """The model's :class:`agents.force.ForceVecEnv` (``--action force``), or None."""
-    env = model.get_env()
-    while env is not None and type(env).__name__ != "ForceVecEnv":
-        env = getattr(env, "venv", None)
-    return env
-
-
 def _twin(model):
     """The model's :class:`agents.twin.PassiveTwinVecEnv` (``--reward-baseline``), or None."""
-    env = model.get_env()
-    while env is not None:
-        if type(env).__name__ == "PassiveTwinVecEnv":
-            return env
-        env = getattr(env, "venv", None)
-    return None
+    from .vecenv import find_wrapper
+
+    return find_wrapper(model.get_env(), "PassiveTwinVecEnv")
 
 
 def _sde_dists(model):
@@ -151,6 +140,8 @@ def load(path) -> dict:
 def restore_envs(model, state: dict) -> None:
     """Replay the training envs to the checkpoint's state and restore ``VecNormalize``'s returns and a
     residual's estimator; raises :class:`~ttb_env.io.InputError` when the replay does not reach it."""
+    from .vecenv import find_wrapper
+
     vecnorm, residual, adapter = _chain(model)
     meta = state["meta"]
     steps = np.cumsum([0] + list(meta["env_steps"]))
@@ -168,7 +159,7 @@ def restore_envs(model, state: dict) -> None:
     if vecnorm is not None:
         vecnorm.returns = state["vecnorm_returns"].copy()
         vecnorm.old_obs = obs.copy()
-    force = _force(model)
+    force = find_wrapper(model.get_env(), "ForceVecEnv")
     if force is not None:  # agents.force maps the next actions on the replayed observations
         force._obs = obs.copy()
     if residual is not None:

@@ -13,6 +13,13 @@ from ttb_env.envs.vector import TrainTrackBridgeVectorEnv
 _MISSING = object()
 
 
+def find_wrapper(venv, name: str):
+    """The wrapper of class ``name`` in the VecEnv chain from ``venv`` down (``.venv`` links), or None."""
+    while venv is not None and type(venv).__name__ != name:
+        venv = getattr(venv, "venv", None)
+    return venv
+
+
 class SB3VecEnvAdapter(VecEnv):
     """Stable-Baselines3 ``VecEnv`` over a :class:`TrainTrackBridgeVectorEnv` (or its constructor kwargs).
 

@@ -133,8 +133,11 @@ def test_stored_ceiling_and_the_gap_closed_estimate_of_a_table(tmp_path):
     # a table: an agent 0.5 x the ceiling's improvement below skyhook on every episode closes half the gap
     res = {"skyhook": [{"seed": s, "a_w": 0.03 + 0.001 * s} for s in range(5)]}
     res["agent"] = [{"seed": e["seed"], "a_w": e["a_w"] * (1 - 0.005 * m)} for e in res["skyhook"]]
-    lines = stored_ceiling_lines(res, ["agent"], st)
+    table = "| policy | a_w [m/s²] | a_w vs skyhook [95 % CI] | Wz |\n|---|---|---|---|"
+    lines = stored_ceiling_lines(table, res, ["agent"], st)
     assert lines[0].startswith("| ceiling (stored: `x`, 3 other episodes")
+    cells = [c.strip() for c in lines[0].strip().strip("|").split("|")]
+    assert len(cells) == 4 and cells[1] == cells[3] == "—" and cells[2] == f"+{m:.1f} % [{lo:.1f}, {hi:.1f}]"
     assert "agent: +0.50 [+0.50, +0.50]" in lines[-1]
     # the repository's stored result (standard-v2): the ceiling below skyhook on every scenario's mean
     repo = stored_ceiling(STORED)

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Evaluate saved models and baselines on chosen scenarios.
 
-    python evaluate.py passive skyhook runs/ppo-Line-v2-s0/model.zip --episodes 20     # default id: ttb_env/Line-v2
+    python evaluate.py passive skyhook runs/ppo-Line-v3-s0/model.zip --episodes 20     # default id: ttb_env/Line-v3
     python evaluate.py skyhook --env ttb_env/PaperCar-v0 --speed 170 --irregularity none --episodes 3
     python evaluate.py runs/x/model.zip --frames out/frames --episodes 1     # PNG frames of the renderer
     python evaluate.py runs/x/model.zip --video out/episode.gif --episodes 1 # animated GIF (matplotlib/Pillow)

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Train an SB3 agent on a ttb_env environment and compare it with passive and skyhook suspensions.
 
-    python train.py                                  # default: PPO from scratch on ttb_env/Line-v2 (force actions,
+    python train.py                                  # default: PPO from scratch on ttb_env/Line-v3 (force actions,
                                                      # a passive twin; 16 batched envs), ~6 min
     python train.py --residual skyhook               # PPO as a correction on skyhook
     python train.py --preset long                    # 5x the entry's budget (from scratch 1.5 M steps, ~25 min)

@@ -26,9 +26,10 @@ RELEASES = {"trajectories_29eb3cb.npz": ("ttb_env/TrainTrackBridge-v0", "ttb_env
             "trajectories_line_v0.npz": ("ttb_env/Line-v0", "ttb_env/Viaduct-v0"),
             "trajectories_v1.npz": ("ttb_env/Line-v1", "ttb_env/Viaduct-v1", "ttb_env/TrainTrackBridge-v1",
                                     "ttb_env/FullCarComfort-v1"),
-            "trajectories_v2.npz": ("ttb_env/Line-v2", "ttb_env/Viaduct-v2", "ttb_env/TrainTrackBridge-v2")}
+            "trajectories_v2.npz": ("ttb_env/Line-v2", "ttb_env/Viaduct-v2", "ttb_env/TrainTrackBridge-v2"),
+            "trajectories_v3.npz": ("ttb_env/Line-v3", "ttb_env/Viaduct-v3")}
 #: ids whose single rollout stops after this many steps (their episodes are thousands of steps long)
-SINGLE_MAX = {"ttb_env/Line-v0": 1500, "ttb_env/Line-v1": 1500, "ttb_env/Line-v2": 1500}
+SINGLE_MAX = {"ttb_env/Line-v0": 1500, "ttb_env/Line-v1": 1500, "ttb_env/Line-v2": 1500, "ttb_env/Line-v3": 1500}
 
 
 def _actions(rng, shape):

@@ -305,3 +305,34 @@ def test_standard_v2_is_standard_v1_on_the_v2_ids():
         assert b.env_id == a.env_id[:-2] + "v2" and gym.spec(b.env_id) is not None
         assert (a.name, a.speed, a.irregularity, a.irregularity_seed, a.seed, a.env_kwargs) == \
             (b.name, b.speed, b.irregularity, b.irregularity_seed, b.seed, b.env_kwargs)
+
+
+def test_stored_rows_of_the_same_rides_are_the_planners_only(tmp_path):
+    """standard-v3 rides standard-v2's episodes (only the observed preview differs): a stored standard-v2 run gives
+    its planner rows (with a cost) and nothing else; a run of other rides is refused, naming the file."""
+    from ttb_env.benchmark import get_suite
+    from ttb_env.cli.bench import read_stored
+
+    v3 = get_suite("standard-v3")
+    assert "standard-v2" in v3.same_rides
+    v2_scenarios = {s.name: s for s in get_suite("standard-v2").scenarios}
+    for s in v3.scenarios:  # the same rides: only the id's version (its observation) differs
+        o = v2_scenarios[s.name]
+        assert (s.speed, s.irregularity, s.irregularity_seed, s.seed, s.env_kwargs) == \
+            (o.speed, o.irregularity, o.irregularity_seed, o.seed, o.env_kwargs)
+        assert s.env_id.replace("-v3", "-v2") == o.env_id
+    name = v3.scenarios[0].name
+    path = tmp_path / "episodes.json"
+    rows = [{"policy": "ceiling", "scenario": name, "a_w": 0.03, "cost": {"env_steps": 1}},
+            {"policy": "preview-sh", "scenario": name, "a_w": 0.04}]
+    path.write_text(json.dumps({"suite": "standard-v2", "episodes": rows}))
+    got = read_stored(path, v3)
+    assert [(e["policy"], e["stored_from"]) for e in got] == [("ceiling", "standard-v2")]
+    assert read_stored(path, get_suite("standard-v2")) == rows  # (its own suite: every row, as it was)
+    path.write_text(json.dumps({"suite": "standard-v2", "episodes": rows[1:]}))
+    with pytest.raises(ValueError, match="no planner rows"):
+        read_stored(path, v3)
+    path.write_text(json.dumps({"suite": "standard-v1", "episodes": rows}))
+    with pytest.raises(ValueError, match=r"--stored = .*episodes.json.* is invalid: not the episodes.json of a "
+                                         r"standard-v3 run or of standard-v2"):
+        read_stored(path, v3)

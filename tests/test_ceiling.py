@@ -142,3 +142,17 @@ def test_stored_ceiling_and_the_gap_closed_estimate_of_a_table(tmp_path):
     # the repository's stored result (standard-v2): the ceiling below skyhook on every scenario's mean
     repo = stored_ceiling(STORED)
     assert repo["suite"] == "standard-v2" and len(repo["episodes"]) == 17 and repo["below_skyhook_pct"][1] > 0
+
+
+def test_the_planner_does_not_read_the_observed_preview():
+    """The ceiling acts on the env's state: on the v2 and v3 ids (50 m and 100 m of the survey observed, the same
+    rides) its candidate costs are the same bit for bit, so that standard-v2's stored ceiling stands for
+    standard-v3's (``Suite.same_rides``)."""
+    cfg = CeilingConfig(horizon=0.2, tail=0.1, block=0.1, replan=0.2, n_samples=3, n_iters=1, n_elite=1)
+    costs = []
+    for version in ("v2", "v3"):
+        planner = CeilingPlanner(gym.make(f"ttb_env/Viaduct-{version}"), cfg)
+        state, obs, st = _start(planner)
+        offs = np.random.default_rng(0).normal(0.0, 0.3, (3, planner.n_blocks, planner.n_act))
+        costs.append(planner._rollouts(state, obs, st, offs, planner._track(state, 0, OPTS, 1)))
+    assert np.array_equal(costs[0], costs[1]) and len(set(costs[0])) == 3

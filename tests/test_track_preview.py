@@ -1,4 +1,5 @@
-"""The surveyed track ahead in the observation (the v2 ids): where it is, what it shows, its errors."""
+"""The surveyed track ahead in the observation (the v2 ids: 50 m; the v3 ids: 100 m): where it is, what it shows,
+its errors."""
 
 import gymnasium as gym
 import numpy as np
@@ -22,9 +23,11 @@ def _grid(task):
     return x0 + h * np.arange(n)
 
 
-@pytest.mark.parametrize("name", ["Line", "Viaduct", "TrainTrackBridge"])
-def test_v2_is_v1_plus_the_track_ahead_of_every_car(name):
-    t1, t2 = Task(**ENV_CONFIGS[f"ttb_env/{name}-v1"]), Task(**ENV_CONFIGS[f"ttb_env/{name}-v2"])
+@pytest.mark.parametrize("name, version, distance", [("Line", "v2", 50.0), ("Viaduct", "v2", 50.0),
+                                                     ("TrainTrackBridge", "v2", 50.0), ("Line", "v3", 100.0),
+                                                     ("Viaduct", "v3", 100.0)])
+def test_v2_and_v3_are_v1_plus_the_track_ahead_of_every_car(name, version, distance):
+    t1, t2 = Task(**ENV_CONFIGS[f"ttb_env/{name}-v1"]), Task(**ENV_CONFIGS[f"ttb_env/{name}-{version}"])
     l1, l2 = t1.observation_layout, t2.observation_layout
     K = t2.config["track_preview_points"]
     assert l2.n_obs == l1.n_obs + t2.Nv * K
@@ -32,14 +35,20 @@ def test_v2_is_v1_plus_the_track_ahead_of_every_car(name):
     np.testing.assert_array_equal(l2.track.ravel(), np.arange(l1.n_obs, l2.n_obs))  # (v1 has no full state)
     for f in ("a_z", "pitch", "stroke", "stroke_rate", "u_k", "u_c", "v_bounce", "v_pitch", "line", "k_act", "c_act"):
         np.testing.assert_array_equal(getattr(l2, f), getattr(l1, f), err_msg=f)
-    np.testing.assert_allclose(l2.track_x, np.linspace(0.0, t2.config["track_preview_distance"], K))
+    np.testing.assert_allclose(l2.track_x, np.linspace(0.0, distance, K))
     assert {k: v for k, v in t2.config.items() if not k.startswith("track_preview")} == \
         {k: v for k, v in t1.config.items() if not k.startswith("track_preview")}
 
 
-def test_without_errors_the_preview_is_the_profile_the_wheels_ride():
-    env = gym.make("ttb_env/TrainTrackBridge-v2", irregularity="german-high", **EXACT).unwrapped
+@pytest.mark.parametrize("env_id, start", [("ttb_env/TrainTrackBridge-v2", 0), ("ttb_env/Line-v3", 0),
+                                           ("ttb_env/Line-v3", "end")])
+def test_without_errors_the_preview_is_the_profile_the_wheels_ride(env_id, start):
+    """At the start of an episode and over its last steps, where 100 m ahead reaches past the line's end."""
+    env = gym.make(env_id, irregularity="german-high", speed_range=(70.0, 72.0), **EXACT).unwrapped
     obs, _ = env.reset(seed=3)
+    if start == "end":  # (to 60 steps before the episode's last)
+        for _ in range(env.task.episode_steps(float(env._core.speed[0])) - 61):
+            obs, *_ = env.step(np.zeros(env.action_space.shape))
     lay, t = env.observation_layout, env.task
     p = env._core.episode_profiles[0]
     grid = _grid(t)
@@ -128,12 +137,11 @@ def test_bad_track_preview_keys_are_refused_by_name(key, value):
         Task(**{**ENV_CONFIGS["ttb_env/TrainTrackBridge-v2"], key: value})
 
 
-def test_v2_rides_v1s_episodes_bit_for_bit():
-    """The survey is only observed: with the same seed and commands, v2's rewards, info and the v1 part of its
-    observation are v1's (so the two suites' numbers compare)."""
-    import gymnasium as gym
-
-    e1, e2 = (gym.make(f"ttb_env/Line-{v}", speed_range=(85.0, 90.0)) for v in ("v1", "v2"))
+@pytest.mark.parametrize("version", ["v2", "v3"])
+def test_v2_and_v3_ride_v1s_episodes_bit_for_bit(version):
+    """The survey is only observed: with the same seed and commands, v2's and v3's rewards, info and the v1 part of
+    their observation are v1's (so the suites' numbers compare)."""
+    e1, e2 = (gym.make(f"ttb_env/Line-{v}", speed_range=(85.0, 90.0)) for v in ("v1", version))
     o1, _ = e1.reset(seed=4)
     o2, _ = e2.reset(seed=4)
     n = len(o1)

@@ -50,6 +50,8 @@ ttb_env/Line-v0:
   <<: *ppo-line
 ttb_env/Line-v2:   # v1 + the surveyed track ahead in the observation
   <<: *ppo-line
+ttb_env/Line-v3:   # v2 with 100 m of the survey ahead (the default id)
+  <<: *ppo-line
 # from scratch on the reward relative to a passive twin (`train.py --algo ppo --reward-baseline passive-fit`,
 # agents.twin; docs/training.md): the twin cuts the noise of the returns near passive ~10x, so that 4x more
 # (smaller) updates per env step pay; without the twin these rollouts drift away from passive faster
@@ -58,6 +60,8 @@ ttb_env/Line-v2:   # v1 + the surveyed track ahead in the observation
   n_steps: 64
   batch_size: 256
 "ttb_env/Line-v2:twin":
+  <<: *ppo-line-twin
+"ttb_env/Line-v3:twin":
   <<: *ppo-line-twin
 # from scratch with force actions (`train.py --action force`, agents.force: skyhook is then a linear law) and the
 # passive twin: a linear actor (no hidden layer; the force laws of skyhook and of the passive damper are in its
@@ -71,6 +75,8 @@ ttb_env/Line-v2:   # v1 + the surveyed track ahead in the observation
   target_kl: 0.03
   policy_kwargs: "dict(net_arch=dict(pi=[], vf=[256, 256]), log_std_init=-1.0)"
 "ttb_env/Line-v2:force":
+  <<: *ppo-line-force
+"ttb_env/Line-v3:force":   # the README's main job
   <<: *ppo-line-force
 ttb_env/Viaduct-v1:
   <<: *ppo-line
@@ -93,6 +99,8 @@ ttb_env/Viaduct-v1:
 "ttb_env/Line-v0:residual":
   <<: *ppo-line-residual
 "ttb_env/Line-v2:residual":   # the same on v2: the residual also reads the surveyed track ahead
+  <<: *ppo-line-residual
+"ttb_env/Line-v3:residual":
   <<: *ppo-line-residual
 "ttb_env/Viaduct-v1:residual":
   <<: *ppo-line-residual

@@ -22,7 +22,9 @@ ttb_env/Line-v1: &lstm-line
   n_envs: 16
   n_steps: 256
   batch_size: 512
-ttb_env/Line-v2:   # v1 + the surveyed track ahead in the observation (the default id)
+ttb_env/Line-v2:   # v1 + the surveyed track ahead in the observation
+  <<: *lstm-line
+ttb_env/Line-v3:   # v2 with 100 m of the survey ahead (the default id)
   <<: *lstm-line
 ttb_env/Line-v0:
   <<: *lstm-line

@@ -33,7 +33,9 @@ ttb_env/Line-v1: &sac-line
   gradient_steps: 1
   learning_rate: !!float 5.52e-4
   policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-1.49)"
-ttb_env/Line-v2:   # v1 + the surveyed track ahead in the observation (the default id)
+ttb_env/Line-v2:   # v1 + the surveyed track ahead in the observation
+  <<: *sac-line
+ttb_env/Line-v3:   # v2 with 100 m of the survey ahead (the default id)
   <<: *sac-line
 ttb_env/Line-v0:
   <<: *sac-line
@@ -44,6 +46,8 @@ ttb_env/Line-v0:
   gamma: 0.99
   policy_kwargs: "dict(net_arch=dict(pi=[], qf=[256, 256]), log_std_init=-1.0)"
 "ttb_env/Line-v2:force":
+  <<: *sac-line-force
+"ttb_env/Line-v3:force":
   <<: *sac-line-force
 ttb_env/Viaduct-v1:
   <<: *sac-line

@@ -23,7 +23,9 @@ ttb_env/Line-v1: &td3-line
   n_envs: 8
   train_freq: 1             # per vector step: 8 env steps
   gradient_steps: 4
-ttb_env/Line-v2:   # v1 + the surveyed track ahead in the observation (the default id)
+ttb_env/Line-v2:   # v1 + the surveyed track ahead in the observation
+  <<: *td3-line
+ttb_env/Line-v3:   # v2 with 100 m of the survey ahead (the default id)
   <<: *td3-line
 ttb_env/Line-v0:
   <<: *td3-line

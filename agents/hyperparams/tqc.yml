@@ -34,7 +34,9 @@ ttb_env/Line-v1: &tqc-line
   learning_rate: !!float 5.52e-4
   top_quantiles_to_drop_per_net: 2
   policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-1.49, n_critics=2)"
-ttb_env/Line-v2:   # v1 + the surveyed track ahead in the observation (the default id)
+ttb_env/Line-v2:   # v1 + the surveyed track ahead in the observation
+  <<: *tqc-line
+ttb_env/Line-v3:   # v2 with 100 m of the survey ahead (the default id)
   <<: *tqc-line
 ttb_env/Line-v0:
   <<: *tqc-line

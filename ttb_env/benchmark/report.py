@@ -72,6 +72,11 @@ def leaderboard(suite: Suite, episodes, reference="passive", wall_time_s=None) -
             lines += ["", f"The ceiling's cost: {sum(c['env_steps'] for c in costs)} env steps, "
                           f"{sum(c['planner_steps'] for c in costs)} planner sub-env steps, "
                           f"{sum(c['wall_s'] for c in costs):.0f} s of wall time (settings: {costs[0]['planner']})."]
+    stored_from = {e["policy"]: e["stored_from"] for e in episodes if "stored_from" in e}
+    if stored_from:
+        lines += ["", "Rows ridden in another suite of the same rides (the same scenarios, dynamics and seeds; a "
+                      "planner acts on the env's state, not on the observation that differs): "
+                  + "; ".join(f"`{p}` from `{s}`" for p, s in sorted(stored_from.items())) + "."]
     refs = [r for r in dict.fromkeys((reference, ORACLE_NAME)) if r in agg]
     if refs:
         lines += ["", "Paired differences of a_w (policy − reference, same episodes) [m/s²], mean [95 % CI]:", "",

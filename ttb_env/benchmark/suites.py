@@ -64,13 +64,16 @@ class BenchScenario:
 @dataclass(frozen=True)
 class Suite:
     """A named, versioned tuple of scenarios.  ``oracle``: whether ``ttb bench`` adds the best-constant
-    oracle row (:mod:`ttb_env.benchmark.oracle`) by default."""
+    oracle row (:mod:`ttb_env.benchmark.oracle`) by default.  ``same_rides``: the ids of suites whose episodes are
+    these rides (the same scenarios, dynamics and seeds; only the observation differs), whose planners' stored rows
+    stand for this suite's (:func:`ttb_env.cli.bench.read_stored`)."""
 
     name: str
     version: str
     scenarios: tuple
     description: str = ""
     oracle: bool = False
+    same_rides: tuple = ()
 
     @property
     def id(self) -> str:
@@ -186,12 +189,12 @@ def _standard_v1():
     return tuple(out)
 
 
-def _standard_v2():
-    """``standard-v1``'s scenarios on the v2 ids (the same dynamics; the observation adds the surveyed track
-    ahead, so that laws and agents that read it run; policies of v1 spaces do not): the suite whose board has
-    the clairvoyant ceiling (``ceiling``, ``ceiling-nopreview`` of :mod:`agents.ceiling`) and every policy's
-    gap closed between skyhook and it."""
-    return tuple(BenchScenario(sc.name, sc.env_id.replace("-v1", "-v2"), sc.speed, sc.irregularity,
+def _standard_on(version):
+    """``standard-v1``'s scenarios on the ids of ``version`` (``"v2"``, ``"v3"``: the same dynamics; the observation
+    adds the surveyed track ahead, 50 m and 100 m of it, so that laws and agents that read it run; policies of
+    other spaces do not): the suites whose boards have the clairvoyant ceiling (``ceiling``, ``ceiling-nopreview``
+    of :mod:`agents.ceiling`) and every policy's gap closed between skyhook and it."""
+    return tuple(BenchScenario(sc.name, sc.env_id.replace("-v1", f"-{version}"), sc.speed, sc.irregularity,
                                sc.irregularity_seed, sc.seed, dict(sc.env_kwargs), sc.tags)
                  for sc in _standard_v1())
 
@@ -213,10 +216,14 @@ SUITES = {
                          "German low and high interference and FRA class 5; two and four ICE3 cars; seeds 30100+; "
                          "with the best-constant oracle",
                          oracle=True),
-    "standard-v2": Suite("standard", "v2", _standard_v2(),
+    "standard-v2": Suite("standard", "v2", _standard_on("v2"),
                          "standard-v1's 17 episodes on the v2 ids (the same dynamics; the surveyed track ahead in "
                          "the observation); with the best-constant oracle; its board adds the clairvoyant ceiling "
                          "and every policy's gap closed between skyhook and the ceiling", oracle=True),
+    "standard-v3": Suite("standard", "v3", _standard_on("v3"),
+                         "standard-v1's 17 episodes on the v3 ids (the same dynamics; 100 m of the surveyed track "
+                         "ahead in the observation); with the best-constant oracle, the clairvoyant ceiling and "
+                         "every policy's gap closed", oracle=True, same_rides=("standard-v2",)),
 }
 
 
@@ -227,7 +234,7 @@ def suite_names() -> list:
 
 def get_suite(name: str) -> Suite:
     """The suite ``name``: a key of :data:`SUITES` (``smoke``, ``standard`` = ``standard-v0``, ``lines``,
-    ``standard-v1``, ``standard-v2``) or a suite id (``smoke-v0``, ``standard-v0``, ``lines-v0``, ...)."""
+    ``standard-v1``, ``standard-v2``, ``standard-v3``) or a suite id (``smoke-v0``, ``standard-v0``, ``lines-v0``, ...)."""
     if name in SUITES:
         return SUITES[name]
     for s in SUITES.values():

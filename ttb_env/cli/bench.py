@@ -20,9 +20,10 @@ DEFAULT_LOADER = "agents.evaluation:load_benchmark_policy"
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Register ``bench`` on the ``ttb`` parser's ``subparsers``."""
     b = subparsers.add_parser("bench", help="run a benchmark suite for several policies; JSON, CSV, leaderboard, plots")
-    b.add_argument("--suite", default="standard-v2",
-                   help="suite: standard-v2 (the default: standard-v1's scenarios on the v2 ids, the track ahead "
-                        "observed; the gap closed to the ceiling where it runs), standard-v1 (lines, the v1 ids, the "
+    b.add_argument("--suite", default="standard-v3",
+                   help="suite: standard-v3 (the default: standard-v1's scenarios on the v3 ids, 100 m of the track "
+                        "ahead observed; the gap closed to the ceiling where it runs), standard-v2 (the same on the v2 "
+                        "ids, 50 m ahead), standard-v1 (lines, the v1 ids, the "
                         "best-constant oracle), smoke, standard (= standard-v0), lines, or an id such as lines-v0 "
                         "(default %(default)s)")
     b.add_argument("--policy", action="append", required=True,
@@ -35,7 +36,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     b.add_argument("--no-progress", action="store_true")
     b.add_argument("--oracle", action=argparse.BooleanOptionalAction, default=None,
                    help="add the best-constant oracle row (per scenario, the constant (u_k, u_c) of a grid with the "
-                        "lowest a_w; default: the suite's choice, on for standard-v1 and standard-v2)")
+                        "lowest a_w; default: the suite's choice, on for standard-v1, -v2 and -v3)")
     b.add_argument("--oracle-grid", default="5x7", metavar="NKxNC",
                    help="the oracle's grid: NK stiffness x NC damping commands evenly spaced over [-1, 1], each "
                         "in [1, 101] (default %(default)s)")
@@ -66,18 +67,28 @@ def load_loader(name: str):
 
 def read_stored(path, suite) -> list:
     """The episodes of ``path`` (an ``episodes.json`` of ``ttb bench``), refused unless of ``suite`` and its
-    scenarios (a clear error naming the file)."""
+    scenarios (a clear error naming the file).  From a suite of the same rides (``suite.same_rides``: only the
+    observation differs) only the planners' rows are taken, those with a ``cost`` (:mod:`agents.ceiling`: they act
+    on the env's state through snapshots, not on its observation), marked ``stored_from`` that suite."""
     from ..io import read_json
 
     data = read_json(Path(path), "--stored")
-    if not isinstance(data, dict) or data.get("suite") != suite.id or not isinstance(data.get("episodes"), list):
-        raise ValueError(f"--stored = {str(path)!r} is invalid: not the episodes.json of a {suite.id} run "
-                         f"(its suite: {data.get('suite') if isinstance(data, dict) else None!r})")
+    of = data.get("suite") if isinstance(data, dict) else None
+    if of not in (suite.id, *suite.same_rides) or not isinstance(data.get("episodes"), list):
+        also = f" or of {', '.join(suite.same_rides)} (the same rides)" if suite.same_rides else ""
+        raise ValueError(f"--stored = {str(path)!r} is invalid: not the episodes.json of a {suite.id} run{also} "
+                         f"(its suite: {of!r})")
     names = {s.name for s in suite.scenarios}
     bad = sorted({e.get("scenario") for e in data["episodes"]} - names)
     if bad:
         raise ValueError(f"--stored = {str(path)!r} is invalid: scenarios {bad[:3]} are not {suite.id}'s")
-    return data["episodes"]
+    if of == suite.id:
+        return data["episodes"]
+    rows = [{**e, "stored_from": of} for e in data["episodes"] if "cost" in e]
+    if not rows:
+        raise ValueError(f"--stored = {str(path)!r} is invalid: a {of} run holds no planner rows (with a cost) "
+                         f"that stand for {suite.id}'s; other policies observe what differs between the two")
+    return rows
 
 
 def check_policies(suite_name: str, policies, loader) -> None:

@@ -97,6 +97,9 @@ _VIADUCT = {"line": "viaduct-10x24", "mb": 5, "mr": 31}
 #: the surveyed track ahead in the observation (new in the v2 ids): K points per car over
 #: track_preview_distance (the survey's defaults in default_config)
 _TRACK_PREVIEW = {"track_preview_points": 10}
+#: 100 m of the survey (new in the v3 ids): where the clairvoyant ceiling stops gaining (docs/benchmark.md,
+#: "What preview is worth"), at about the same spacing as v2's 10 points over 50 m
+_TRACK_PREVIEW_100 = {"track_preview_points": 20, "track_preview_distance": 100.0}
 _FULLCAR = {"n_vehicles": 4, "irregularity": "german-high", "speed_range": (40.0, 100.0)}
 
 ENV_CONFIGS = {
@@ -118,15 +121,21 @@ ENV_CONFIGS = {
     "ttb_env/TrainTrackBridge-v1": dict(_AS_BUILT),
     "ttb_env/FullCarComfort-v1": {**_FULLCAR, **_AS_BUILT},
     # ---- v2: the v1 tasks with the surveyed track ahead of every car in the observation (a survey with errors:
-    # noise and a position error per episode; not the ridden rail, no deck deflection); Line-v2 is the default for
-    # training and benchmarks (the clairvoyant ceiling: with the track ahead 3-13 % below skyhook, without <= 1.6 %)
+    # noise and a position error per episode; not the ridden rail, no deck deflection); Line-v2 was the default for
+    # training and benchmarks until v3 (the clairvoyant ceiling: with the track ahead 3-13 % below skyhook, without
+    # <= 1.6 %)
     "ttb_env/Line-v2": {**_LINE, **_AS_BUILT, **_TRACK_PREVIEW},
     "ttb_env/Viaduct-v2": {**_VIADUCT, **_AS_BUILT, **_TRACK_PREVIEW},
     "ttb_env/TrainTrackBridge-v2": {**_AS_BUILT, **_TRACK_PREVIEW},
+    # ---- v3: the v2 line tasks with 100 m of the survey ahead instead of 50 m (the ceiling's preview figure: 100 m
+    # carries all that the clairvoyant planner uses, 50 m about half); Line-v3 is the default for training and
+    # benchmarks
+    "ttb_env/Line-v3": {**_LINE, **_AS_BUILT, **_TRACK_PREVIEW_100},
+    "ttb_env/Viaduct-v3": {**_VIADUCT, **_AS_BUILT, **_TRACK_PREVIEW_100},
 }
 
 #: the id that training, the benchmark and the README use by default
-DEFAULT_ENV_ID = "ttb_env/Line-v2"
+DEFAULT_ENV_ID = "ttb_env/Line-v3"
 
 
 def approach_length_auto(train_length: float, l0_min: float) -> float:

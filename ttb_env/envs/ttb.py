@@ -183,8 +183,12 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
       ``ttb_env/Line-v1`` was the default id for training and benchmarks until v2.
     * v2 (``Line-v2``, ``Viaduct-v2``, ``TrainTrackBridge-v2``): v1 plus the surveyed track ahead of every car
       in the observation (``track_preview_points=10`` over ``track_preview_distance``; a survey with errors:
-      ``docs/environments.md``, "Track preview"); ``ttb_env/Line-v2`` is the default id for training and
-      benchmarks (the same dynamics as ``Line-v1``).
+      ``docs/environments.md``, "Track preview"); the same dynamics as ``Line-v1``; ``ttb_env/Line-v2`` was the
+      default id for training and benchmarks until v3.
+    * v3 (``Line-v3``, ``Viaduct-v3``): v2 with 100 m of the survey ahead (``track_preview_points=20`` over
+      ``track_preview_distance=100``) instead of 50 m: the clairvoyant ceiling gains up to 100 m of preview and no
+      more (``docs/benchmark.md``); the same dynamics as ``Line-v1``; ``ttb_env/Line-v3`` is the default id for
+      training and benchmarks.
     """
 
     #: (``gymnasium.make(..., render_mode="human")`` shows the rgb_array frames in gymnasium's pygame viewer)

@@ -57,13 +57,17 @@ def test_suites_are_fully_specified_and_varied():
 #: digests of the released suites' scenarios: a released suite never changes (a change is a new version)
 RELEASED = {"smoke-v0": "b743739fb403217121b4466029711348abced63346cdcb2b27bc4c860be8923e",
             "standard-v0": "0a9ebfe965842074c138f800ca80eea8f2ee354bda31f19ee016e051513c993e",
-            "lines-v0": "ea7f437603e02965c65f2aff38f09d27f2543a1b6e6bf280ebb760294ed0208a"}
+            "lines-v0": "ea7f437603e02965c65f2aff38f09d27f2543a1b6e6bf280ebb760294ed0208a",
+            "standard-v1": "d532e7e261de68a249868e4aa1212ad3bacc68cd447cf88e11f93f8fa1d8891f",
+            "standard-v2": "f0115f16c8a17b45d7e3b3599d35781e02b7f978d94482be1bd38b8e14bf8859",
+            "standard-v3": "11adccd89a60ca4a912399ff65d51bdd7798496199de2e7563229351c9e05b1a"}
+WITH_ORACLE = ("standard-v1", "standard-v2", "standard-v3")  #: suites whose board has the best-constant oracle
 
 
 def test_released_suites_never_change():
     for sid, digest in RELEASED.items():
         s = get_suite(sid)
-        assert s.id == sid and not s.oracle
+        assert s.id == sid and s.oracle == (sid in WITH_ORACLE)
         got = hashlib.sha256(json.dumps([sc.to_dict() for sc in s.scenarios], sort_keys=True, default=str).encode())
         assert got.hexdigest() == digest, sid
     assert get_suite("standard") is get_suite("standard-v0") and get_suite("lines") is get_suite("lines-v0")

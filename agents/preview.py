@@ -1,4 +1,4 @@
-"""A preview law over the surveyed track (the v2 ids): skyhook plus a feed-forward of the track input.
+"""A preview law over the surveyed track (the v2 and v3 ids): skyhook plus a feed-forward of the track input.
 
 :class:`PreviewSkyhook` (name ``preview-sh``) is the continuous skyhook of :mod:`agents.baselines` with one more
 term: each controlled body-carrying element also counteracts the force its spring passes from the track to
@@ -62,7 +62,7 @@ class PreviewSkyhook(Skyhook):
                          u_k=u_k, auto_reset=auto_reset)
         if layout.obs.track.size == 0:
             raise NotApplicable("preview-sh needs the surveyed track in the observation (track_preview_points > 0, "
-                             "the v2 ids such as ttb_env/Line-v2); this env has none")
+                             "the v2 and v3 ids such as ttb_env/Line-v3); this env has none")
         for name, value, lo in (("g_ff", g_ff, -math.inf), ("f_hp", f_hp, 0.0), ("t_lead", t_lead, 0.0)):
             if not (math.isfinite(value) and value >= lo):
                 raise ValueError(f"{name} = {value!r} is invalid: valid range is [{lo}, inf)")
@@ -79,7 +79,7 @@ class PreviewSkyhook(Skyhook):
         lay = Layout.from_env(env)
         if lay.obs.track.size == 0 or veh is None or not hasattr(veh, "wheelbase"):
             raise NotApplicable(f"preview-sh needs the surveyed track in the observation of a car with bogies "
-                             f"(track_preview_points > 0, the v2 ids such as ttb_env/Line-v2); "
+                             f"(track_preview_points > 0, the v2 and v3 ids such as ttb_env/Line-v3); "
                              f"{getattr(u.spec, 'id', type(u).__name__)} has none")
         # a bogie centre behind the leading wheelset: half a wheelbase, plus the pivot distance for the rear one
         offsets = 0.5 * veh.wheelbase + lay.L_pivot * (1.0 - lay.arm)

@@ -11,33 +11,27 @@ from .observation import FINAL_INFO_KEYS, INFO_FLAG_KEYS, INFO_KEYS, SETTING_INF
 from .schema import O
 from .task import Task
 
-#: columns of the transition's ``out`` read by a step (plain ints: an Enum look-up costs ~0.1 us)
+#: columns of the transition's ``out`` read by a step
 _BAD, _DONE, _REWARD = (int(O[k]) for k in ("bad_action", "done", "reward"))
+#: ``out``'s columns of the flags of :data:`INFO_FLAG_KEYS`
+_FLAG_COLUMNS = tuple(int(O[k]) for k in INFO_FLAG_KEYS)
 
 
-def _info_display(*groups):
-    """``info(o, s, f=None)``: the dict of the pairs of a key and an expression in ``groups`` (in the row ``o`` of
-    ``out``, the settings ``s``, the final metrics ``f``), in their order: a copy of a dict of those keys with each
-    value stored by its key (~0.4 us faster each step than a dict display of ~25 keys, which grows its table
-    twice; ~1 us faster than ``dict(zip(...))``)."""
-    items = [kx for g in groups for kx in g]
-    code = "def info(o, s, f=None):\n    d = _keys.copy()\n" + "".join(f"    d[{k!r}] = {x}\n" for k, x in items)
-    scope = {"_keys": dict.fromkeys(k for k, _ in items)}
-    exec(code + "    return d\n", scope)
-    return scope["info"]
+def _info(o, s, final=None, flags=True):
+    """The ``info`` dict of env 0: the values of :data:`INFO_KEYS` (``out``'s first columns ``o``, a list of
+    floats; the clipped count as an int), the settings ``s`` (rows of :meth:`EnvCore.settings_rows`), the final
+    metrics ``final`` of an episode's last step (:meth:`EnvCore.final_info`) and, at a step (``flags``), the flags
+    (``out``'s columns of their names: the clipped count of the step as an int, the others as bools)."""
+    info = dict(zip(INFO_KEYS, o))
+    info["n_clipped"] = int(info["n_clipped"])
+    info.update(zip(SETTING_INFO_KEYS, s))
+    if final is not None:
+        info.update(zip(FINAL_INFO_KEYS, final))
+    if flags:
+        for key, j in zip(INFO_FLAG_KEYS, _FLAG_COLUMNS):
+            info[key] = int(o[j]) if key == "clipped" else o[j] > 0.5
+    return info
 
-
-#: the groups of ``info``'s keys: the values of INFO_KEYS (``out``'s first columns; the clipped count as an int),
-#: the settings (rows of ``s``, :meth:`EnvCore.settings_rows` of the env), the final metrics (``f``:
-#: :meth:`EnvCore.final_info`), the flags (``out``'s columns of their names)
-_VALUES = [(k, f"int(o[{j}])" if k == "n_clipped" else f"o[{j}]") for j, k in enumerate(INFO_KEYS)]
-_SETTINGS = [(k, f"s[{j}]") for j, k in enumerate(SETTING_INFO_KEYS)]
-_FINAL = [(k, f"f[{j}]") for j, k in enumerate(FINAL_INFO_KEYS)]
-_FLAGS = [(k, f"int(o[{int(O[k])}])" if k == "clipped" else f"o[{int(O[k])}] > 0.5") for k in INFO_FLAG_KEYS]
-#: the ``info`` of a reset, of a step, of an episode's last step
-_reset_info = _info_display(_VALUES, _SETTINGS)
-_step_info = _info_display(_VALUES, _SETTINGS, _FLAGS)
-_last_info = _info_display(_VALUES, _SETTINGS, _FINAL, _FLAGS)
 
 #: attributes of the task that the env exposes as its own (read-only by convention)
 TASK_ATTRS = ("config", "speed_range", "base_scenario", "track_model", "vehicle_model", "ctrl_mask", "ctrl_idx",
@@ -233,7 +227,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         self.distance = self.task.distance
         self.n_steps_episode = int(core.n_steps_episode[0])
         out0, sinfo0, obs0 = self._env_rows()
-        return obs0.copy(), _reset_info(out0.tolist(), sinfo0.copy())
+        return obs0.copy(), _info(out0.tolist(), sinfo0.copy(), flags=False)
 
     def _env_rows(self):
         """Views of env 0's rows of the core's ``out``, ``sinfo`` and ``obs`` (what a step reads), bound again
@@ -267,8 +261,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         if o[_BAD]:
             raise ValueError(f"action = {a!r} is invalid: every command must be finite, in [-1, 1]")
         self._done = done = o[_DONE] > 0.5
-        s = sinfo0.copy()
-        info = _last_info(o, s, core.final_info(0)) if done else _step_info(o, s)
+        info = _info(o, sinfo0.copy(), core.final_info(0) if done else None)
         return obs0.copy(), o[_REWARD], done, False, info
 
     # ---------------------------------------------------------------- snapshots

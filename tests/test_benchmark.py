@@ -57,13 +57,17 @@ def test_suites_are_fully_specified_and_varied():
 #: digests of the released suites' scenarios: a released suite never changes (a change is a new version)
 RELEASED = {"smoke-v0": "b743739fb403217121b4466029711348abced63346cdcb2b27bc4c860be8923e",
             "standard-v0": "0a9ebfe965842074c138f800ca80eea8f2ee354bda31f19ee016e051513c993e",
-            "lines-v0": "ea7f437603e02965c65f2aff38f09d27f2543a1b6e6bf280ebb760294ed0208a"}
+            "lines-v0": "ea7f437603e02965c65f2aff38f09d27f2543a1b6e6bf280ebb760294ed0208a",
+            "standard-v1": "d532e7e261de68a249868e4aa1212ad3bacc68cd447cf88e11f93f8fa1d8891f",
+            "standard-v2": "f0115f16c8a17b45d7e3b3599d35781e02b7f978d94482be1bd38b8e14bf8859",
+            "standard-v3": "11adccd89a60ca4a912399ff65d51bdd7798496199de2e7563229351c9e05b1a"}
+WITH_ORACLE = ("standard-v1", "standard-v2", "standard-v3")  #: suites whose board has the best-constant oracle
 
 
 def test_released_suites_never_change():
     for sid, digest in RELEASED.items():
         s = get_suite(sid)
-        assert s.id == sid and not s.oracle
+        assert s.id == sid and s.oracle == (sid in WITH_ORACLE)
         got = hashlib.sha256(json.dumps([sc.to_dict() for sc in s.scenarios], sort_keys=True, default=str).encode())
         assert got.hexdigest() == digest, sid
     assert get_suite("standard") is get_suite("standard-v0") and get_suite("lines") is get_suite("lines-v0")
@@ -305,3 +309,34 @@ def test_standard_v2_is_standard_v1_on_the_v2_ids():
         assert b.env_id == a.env_id[:-2] + "v2" and gym.spec(b.env_id) is not None
         assert (a.name, a.speed, a.irregularity, a.irregularity_seed, a.seed, a.env_kwargs) == \
             (b.name, b.speed, b.irregularity, b.irregularity_seed, b.seed, b.env_kwargs)
+
+
+def test_stored_rows_of_the_same_rides_are_the_planners_only(tmp_path):
+    """standard-v3 rides standard-v2's episodes (only the observed preview differs): a stored standard-v2 run gives
+    its planner rows (with a cost) and nothing else; a run of other rides is refused, naming the file."""
+    from ttb_env.benchmark import get_suite
+    from ttb_env.cli.bench import read_stored
+
+    v3 = get_suite("standard-v3")
+    assert "standard-v2" in v3.same_rides
+    v2_scenarios = {s.name: s for s in get_suite("standard-v2").scenarios}
+    for s in v3.scenarios:  # the same rides: only the id's version (its observation) differs
+        o = v2_scenarios[s.name]
+        assert (s.speed, s.irregularity, s.irregularity_seed, s.seed, s.env_kwargs) == \
+            (o.speed, o.irregularity, o.irregularity_seed, o.seed, o.env_kwargs)
+        assert s.env_id.replace("-v3", "-v2") == o.env_id
+    name = v3.scenarios[0].name
+    path = tmp_path / "episodes.json"
+    rows = [{"policy": "ceiling", "scenario": name, "a_w": 0.03, "cost": {"env_steps": 1}},
+            {"policy": "preview-sh", "scenario": name, "a_w": 0.04}]
+    path.write_text(json.dumps({"suite": "standard-v2", "episodes": rows}))
+    got = read_stored(path, v3)
+    assert [(e["policy"], e["stored_from"]) for e in got] == [("ceiling", "standard-v2")]
+    assert read_stored(path, get_suite("standard-v2")) == rows  # (its own suite: every row, as it was)
+    path.write_text(json.dumps({"suite": "standard-v2", "episodes": rows[1:]}))
+    with pytest.raises(ValueError, match="no planner rows"):
+        read_stored(path, v3)
+    path.write_text(json.dumps({"suite": "standard-v1", "episodes": rows}))
+    with pytest.raises(ValueError, match=r"--stored = .*episodes.json.* is invalid: not the episodes.json of a "
+                                         r"standard-v3 run or of standard-v2"):
+        read_stored(path, v3)

@@ -2,7 +2,7 @@
 
 Kernels are written as::
 
-    from ..jit import jit, prange, carray, voidptr
+    from ..jit import jit, prange
 
     @jit()                      # or jit(parallel=True), jit(inline="always"), jit(contract=False)
     def kernel(...):
@@ -75,27 +75,17 @@ import numba
 from numba.core import caching as _caching
 from numba.core.dispatcher import Dispatcher as _Dispatcher
 
-__all__ = ["FASTMATH", "jit", "prange", "carray", "voidptr", "numba", "kernel_files", "package_root",
-           "source_stamp"]
+__all__ = ["FASTMATH", "jit", "prange", "numba", "kernel_files", "package_root", "source_stamp"]
 
-#: LLVM fast-math flags of the compiled kernels: fused multiply-add contraction only (~2x faster
-#: than strict IEEE here).  Not "reassoc": reassociated (vectorised) reductions were ~10 % faster
-#: still, but freshly compiled and cache-loaded code then summed in different orders, so results
+#: LLVM fast-math flags of the compiled kernels: fused multiply-add contraction only (markedly faster
+#: than strict IEEE here).  Not "reassoc": reassociated (vectorised) reductions were faster still,
+#: but freshly compiled and cache-loaded code then summed in different orders, so results
 #: differed at 1e-11 between processes depending on whether numba's cache was warm.  Not
 #: "nnan"/"ninf": non-finite states must stay detectable.  Round-off level only against numpy
 #: (tested to 1e-11).
 FASTMATH = {"contract"}
 
 prange = numba.prange
-carray = numba.carray
-
-
-@numba.extending.intrinsic
-def voidptr(typingctx, addr):
-    """The integer address ``addr`` as a ``void *`` (for :func:`carray` views of the arenas)."""
-    def codegen(context, builder, sig, args):
-        return builder.inttoptr(args[0], context.get_value_type(numba.types.voidptr))
-    return numba.types.voidptr(addr), codegen
 
 
 def jit(parallel=False, inline="never", contract=True, *, root=None):

@@ -30,7 +30,7 @@ import numpy as np
 from ..jit import jit as _jit
 from ..jit import prange as _prange
 from ..physics.suspension import bump_force, lag_step
-from ..solver.dense import _cut, _cut2, _view
+from ..solver.dense import _cut, _cut2, _view1, _view2, _view3, _view4
 from ..solver.line_kernels import _nb_line_env_step, _nb_line_rows
 from ..solver.step_kernels import _nb_blocks, _nb_env_step, _nb_loads, _nb_rows, _nb_workspace_at, _nb_workspace_size
 from .observation import to_command, to_multiple
@@ -42,33 +42,39 @@ from .schema import C, EF, EI, ES, FF, FI, FS, O, PF, PI, PS
 @_jit(inline="always")
 def _v1(G, k):
     """Float field ``k`` of group ``G = (F, LF, I, LI, S)`` as a 1-D view (``_v2`` .. ``_v4``: 2-D .. 4-D)."""
-    return _view(G[0], G[1][k, 0], (G[1][k, 1],))
+    L = G[1]
+    return _view1(G[0], L[k, 0], L[k, 1])
 
 
 @_jit(inline="always")
 def _v2(G, k):
-    return _view(G[0], G[1][k, 0], (G[1][k, 1], G[1][k, 2]))
+    L = G[1]
+    return _view2(G[0], L[k, 0], L[k, 1], L[k, 2])
 
 
 @_jit(inline="always")
 def _v3(G, k):
-    return _view(G[0], G[1][k, 0], (G[1][k, 1], G[1][k, 2], G[1][k, 3]))
+    L = G[1]
+    return _view3(G[0], L[k, 0], L[k, 1], L[k, 2], L[k, 3])
 
 
 @_jit(inline="always")
 def _v4(G, k):
-    return _view(G[0], G[1][k, 0], (G[1][k, 1], G[1][k, 2], G[1][k, 3], G[1][k, 4]))
+    L = G[1]
+    return _view4(G[0], L[k, 0], L[k, 1], L[k, 2], L[k, 3], L[k, 4])
 
 
 @_jit(inline="always")
 def _i1(G, k):
     """Int field ``k`` of group ``G`` as a 1-D view (``_i2``: 2-D)."""
-    return _view(G[2], G[3][k, 0], (G[3][k, 1],))
+    L = G[3]
+    return _view1(G[2], L[k, 0], L[k, 1])
 
 
 @_jit(inline="always")
 def _i2(G, k):
-    return _view(G[2], G[3][k, 0], (G[3][k, 1], G[3][k, 2]))
+    L = G[3]
+    return _view2(G[2], L[k, 0], L[k, 1], L[k, 2])
 
 
 @_jit(inline="always")

@@ -1,4 +1,4 @@
-"""Small dense linear algebra of the compiled kernels, and scratch views carved from flat buffers.
+"""Small dense linear algebra of the compiled kernels, and views carved from flat buffers.
 
 Pure functions of plain arrays, compiled by numba (:mod:`ttb_env.jit`).
 """
@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..jit import carray, jit, voidptr
+from ..jit import jit
 
 
 @jit()
@@ -66,31 +66,60 @@ def _nb_gauss_solve(A, b, n, perm, tmp):
     _nb_lu_solve(A, perm, tmp, b, n)
 
 
+# Views of a flat (1-D) buffer ``buf`` from offset ``o``: ``buf[o:o + size]``, given C-order strides by ``as_strided``
+# for 2-D .. 4-D rather than by ``reshape`` (numba's ``reshape`` calls a C helper, costly in the short stages of the
+# transition).  Each view is an ordinary array that holds a reference to ``buf``; one that would pass the end of
+# ``buf`` is refused.
+
+@jit(inline="always")
+def _check_view(buf, o, size):
+    """Refuses a view of ``size`` entries from offset ``o`` that does not lie in ``buf``."""
+    if o < 0 or size < 0 or o + size > buf.shape[0]:
+        raise ValueError("a view past the end of its buffer (scratch or arena too small)")
+
+
+@jit(inline="always")
+def _view1(buf, o, m):
+    """``buf[o:o + m]``."""
+    _check_view(buf, o, m)
+    return buf[o:o + m]
+
+
+@jit(inline="always")
+def _view2(buf, o, m1, m2):
+    """``buf[o:o + m1 m2]`` as an (m1, m2) C-ordered array."""
+    _check_view(buf, o, m1 * m2)
+    s = buf.itemsize
+    return np.lib.stride_tricks.as_strided(buf[o:o + m1 * m2], (m1, m2), (m2 * s, s))
+
+
+@jit(inline="always")
+def _view3(buf, o, m1, m2, m3):
+    """``buf[o:o + m1 m2 m3]`` as an (m1, m2, m3) C-ordered array."""
+    _check_view(buf, o, m1 * m2 * m3)
+    s = buf.itemsize
+    return np.lib.stride_tricks.as_strided(buf[o:o + m1 * m2 * m3], (m1, m2, m3), (m2 * m3 * s, m3 * s, s))
+
+
+@jit(inline="always")
+def _view4(buf, o, m1, m2, m3, m4):
+    """``buf[o:o + m1 m2 m3 m4]`` as an (m1, m2, m3, m4) C-ordered array."""
+    _check_view(buf, o, m1 * m2 * m3 * m4)
+    s = buf.itemsize
+    return np.lib.stride_tricks.as_strided(buf[o:o + m1 * m2 * m3 * m4], (m1, m2, m3, m4),
+                                           (m2 * m3 * m4 * s, m3 * m4 * s, m4 * s, s))
+
+
 @jit(inline="always")
 def _cut(buf, o, m):
-    """``buf[o:o + m]`` and the next offset (scratch carved from one buffer; refused past its end).  The
-    view is a ``carray`` (:func:`_view`): it holds no reference to ``buf``, whose owner must keep it alive
-    (a slice would: numba counts references of slices, ~1 us per interval call for its ~50 views)."""
-    if o + m > buf.shape[0]:
-        raise ValueError("scratch buffer too small")
-    return _view(buf, o, (m,)), o + m
-
-
-@jit(inline="always")
-def _view(buf, o, shape):
-    """``buf[o:o + prod(shape)]`` as a C-contiguous array of ``shape`` (a tuple), without ``reshape``:
-    numba's reshape calls a C helper (~50 ns a view, ~5 us for the ~90 views of one interval call),
-    a ``carray`` on the address is free.  The view holds no reference: ``buf`` must outlive it (the
-    packed arenas outlive every call)."""
-    return carray(voidptr(buf.ctypes.data + buf.itemsize * o), shape, buf.dtype)
+    """``buf[o:o + m]`` and the next offset (scratch carved from one buffer)."""
+    return _view1(buf, o, m), o + m
 
 
 @jit(inline="always")
 def _cut2(buf, o, m1, m2):
     """``buf[o:o + m1 m2]`` as an (m1, m2) array and the next offset."""
-    if o + m1 * m2 > buf.shape[0]:
-        raise ValueError("scratch buffer too small")
-    return _view(buf, o, (m1, m2)), o + m1 * m2
+    return _view2(buf, o, m1, m2), o + m1 * m2
 
 
 @jit()

@@ -34,9 +34,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..jit import jit, prange
-from .dense import _view
-from .step_kernels import (_nb_env_solve, _nb_hermite_at, _nb_irr_axle, _nb_keep, _nb_ramp, _nb_workspace_at,
-                           _nb_workspace_size)
+from .dense import _cut2
+from .step_kernels import _nb_env_solve, _nb_hermite_at, _nb_irr_axle, _nb_ramp, _nb_workspace_at, _nb_workspace_size
 
 
 @jit()
@@ -144,13 +143,9 @@ def _nb_line_rows_c(e, k, state, const, line, tracks, irr, work):
 @jit(inline="always")
 def _compact_blocks(AR, BB, EZ, c, mbc):
     """The arrow blocks of configuration ``c`` on its ``mbc`` modes in the model: ``(3, mbc, mr)``,
-    ``(3, mbc, mbc)``, ``(mbc, mr)`` views of the packed rows ``AR[c]``, ``BB[c]``, ``EZ[c]``
-    (:meth:`~ttb_env.solver.batched_line.BatchedLineSolver` packs them at the start of each)."""
-    mr = AR.shape[3]
-    ARc = _view(AR, c * AR.shape[1] * AR.shape[2] * mr, (3, mbc, mr))
-    BBc = _view(BB, c * BB.shape[1] * BB.shape[2] * BB.shape[3], (3, mbc, mbc))
-    EZc = _view(EZ, c * EZ.shape[1] * mr, (mbc, mr))
-    return ARc, BBc, EZc
+    ``(3, mbc, mbc)``, ``(mbc, mr)`` corners of ``AR[c]``, ``BB[c]``, ``EZ[c]``
+    (:meth:`~ttb_env.solver.batched_line.BatchedLineSolver.compact_blocks`)."""
+    return AR[c, :, :mbc, :], BB[c, :, :mbc, :mbc], EZ[c, :mbc, :]
 
 
 @jit(inline="always")
@@ -177,14 +172,13 @@ def _nb_line_rows(e, k, state, const, line, tracks, irr, work):
     nc = mbc + mr
     mbt = nB - mr
     full = (work[0], work[1], work[2], work[3])
-    comp = (_view(work[0], 0, (Na, nc)), _view(work[1], 0, (Na, nc)), _view(work[2], 0, (Na, nc)),
-            _view(work[3], 0, (Na, nc)))
+    comp = (work[0][:, :nc], work[1][:, :nc], work[2][:, :nc], work[3][:, :nc])
     _nb_line_rows_c(e, k, state, const, line, tracks, irr, comp + work[4:])
-    for p in range(4):  # (in place, from the end: every full position lies at or after its compact one)
-        F, Cm = full[p], comp[p]
-        for ax in range(Na - 1, -1, -1):
+    for p in range(4):  # (in place, from the end of each row: every full column lies at or after its compact one)
+        F = full[p]
+        for ax in range(Na):
             for jj in range(nc - 1, -1, -1):
-                F[ax, _full_col(cmap, c, jj, mbc, nc, mbt, nB)] = Cm[ax, jj]
+                F[ax, _full_col(cmap, c, jj, mbc, nc, mbt, nB)] = F[ax, jj]
             for f in range(mbt):
                 on = False
                 for jj in range(mbc):
@@ -215,8 +209,9 @@ def _nb_line_env_step(e, s, fbuf, ibuf, state, const, line, tracks, veh, irr, ou
     mbt = nB - mr
     ncs = nc + nv
     work = _nb_workspace_at(fbuf, ibuf, Na, nc, ncs, ni, Nv)  # (carved for the compact sizes)
-    st = _view(work[29], 0, (3, 1, ncs))
-    qc, qdc, qddc = st[0], st[1], st[2]
+    qc, o = _cut2(work[29], 0, 1, ncs)  # (the compact state as row 0 of (1, ncs) arrays)
+    qdc, o = _cut2(work[29], o, 1, ncs)
+    qddc, o = _cut2(work[29], o, 1, ncs)
     _nb_line_rows_c(e, k, state, const, line, tracks, irr, work)
     for jj in range(ncs):
         f = _full_col(cmap, c, jj, mbc, nc, mbt, nB)
@@ -246,8 +241,6 @@ def _nb_line_env(e, n_steps, state, const, line, tracks, veh, irr, outs):
     dummy2, dummy3 = np.zeros((1, 1)), np.zeros((1, 1, 1))
     for s in range(n_steps):
         _nb_line_env_step(e, s, buf, ibuf, state, const, line, tracks, veh, irr, outs, dummy2, dummy3)
-    _nb_keep(buf)
-    _nb_keep(ibuf)
 
 
 @jit()

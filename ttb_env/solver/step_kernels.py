@@ -66,13 +66,6 @@ def _nb_workspace_at(buf, ibuf, Na, nB, n, ni, Nv):
             Aeff, node, perm, tmp, qs)
 
 
-@jit()
-def _nb_keep(buf):
-    """A use of ``buf`` (nothing else): called after the last use of views carved from ``buf``, so that
-    numba releases ``buf`` only then (the carved views hold no reference to it)."""
-    return buf.shape[0]
-
-
 @jit(inline="always")
 def _nb_ramp(e, t, t_start, ramp, irract):
     """Fade-in factor ``s = sin^2(pi t' / 2T)`` of env ``e``'s irregularity at time ``t`` [s] and its first two
@@ -519,11 +512,9 @@ def _nb_env(e, n_steps, state, const, table, track, veh, irr, outs):
     n = state[0].shape[1]
     nf, nint = _nb_workspace_size(Na, nB, n, ni, Nv)
     buf, ibuf = np.empty(nf), np.empty(nint, np.int64)
-    work = _nb_workspace_at(buf, ibuf, Na, nB, n, ni, Nv)  # (views without references to buf, ibuf)
+    work = _nb_workspace_at(buf, ibuf, Na, nB, n, ni, Nv)
     for s in range(n_steps):
         _nb_env_step(e, s, work, state, const, table, track, veh, irr, outs)
-    _nb_keep(buf)  # buf and ibuf alive until here
-    _nb_keep(ibuf)
 
 
 @jit()

@@ -1,9 +1,7 @@
 """The compiled Newmark step of :class:`~ttb_env.solver.batched.BatchedCMSSolver`: one env's step as
 loops (``_nb_env_step``), its drivers (``_nb_env``, ``_nb_steps``, ``_nb_steps_par``), the axle rows by
-quintic Hermite interpolation of the shape table (``_nb_rows``), the products of the axle rows with the
-track's state and the Woodbury capacitance matrix in registers (``_nb_axle_dots``, ``_nb_capacitance``), the
-vehicle blocks of a suspension setting (``_nb_blocks``) and the irregularity spline table
-(``_nb_put_coefficients``).
+quintic Hermite interpolation of the shape table (``_nb_rows``) and the vehicle blocks of a suspension setting
+(``_nb_blocks``).
 
 Pure functions of plain arrays, compiled by numba (:mod:`ttb_env.jit`); the exact
 :class:`~ttb_env.solver.cms.CMSSolver` is the reference they are tested against.
@@ -194,92 +192,6 @@ def _nb_rows(e, k, state, const, table, irr, want_z, work):
                     w3 * Zn[i + 1, 0, j] + w4 * Zn[i + 1, 1, j] + w5 * Zn[i + 1, 2, j]
 
 
-@jit(inline="always")
-def _nb_axle_dots(A, B, C, x, y, nB, Ax, Bx, Cy, three):
-    """``Ax = A x``, ``Bx = B x`` and (``three``: else skipped) ``Cy = C y`` over the first ``nB`` columns of
-    the axle rows ``A, B, C`` (Na, >= nB): every sum in the order ``j = 0, 1, ...`` from 0, as the plain
-    loop's (bit for bit), four axles at a time in registers (8 or 12 independent sums: the loop runs at the
-    multiply-add rate instead of at the rate of storing an accumulator, ~3x); the last ``Na mod 4`` one by one."""
-    Na = A.shape[0]
-    a = 0
-    while a + 4 <= Na:
-        p0 = p1 = p2 = p3 = q0 = q1 = q2 = q3 = r0 = r1 = r2 = r3 = 0.0
-        for j in range(nB):
-            xj = x[j]
-            p0 += A[a, j] * xj
-            p1 += A[a + 1, j] * xj
-            p2 += A[a + 2, j] * xj
-            p3 += A[a + 3, j] * xj
-            r0 += B[a, j] * xj
-            r1 += B[a + 1, j] * xj
-            r2 += B[a + 2, j] * xj
-            r3 += B[a + 3, j] * xj
-            if three:
-                yj = y[j]
-                q0 += C[a, j] * yj
-                q1 += C[a + 1, j] * yj
-                q2 += C[a + 2, j] * yj
-                q3 += C[a + 3, j] * yj
-        Ax[a], Ax[a + 1], Ax[a + 2], Ax[a + 3] = p0, p1, p2, p3
-        Bx[a], Bx[a + 1], Bx[a + 2], Bx[a + 3] = r0, r1, r2, r3
-        if three:
-            Cy[a], Cy[a + 1], Cy[a + 2], Cy[a + 3] = q0, q1, q2, q3
-        a += 4
-    for ax in range(a, Na):
-        p = q = r = 0.0
-        for j in range(nB):
-            p += A[ax, j] * x[j]
-            r += B[ax, j] * x[j]
-            if three:
-                q += C[ax, j] * y[j]
-        Ax[ax] = p
-        Bx[ax] = r
-        if three:
-            Cy[ax] = q
-
-
-@jit(inline="always")
-def _nb_capacitance(W, Z, y, nB, S, rhs):
-    """``S = W Z^T`` (Na, Na) and ``rhs = W y`` over the first ``nB`` columns of the axle rows ``W, Z`` (Na, >= nB):
-    every sum in the order ``j = 0, 1, ...`` from 0 (bit for bit the plain loop's), two rows by four columns
-    at a time in registers (8 or 10 independent sums, ~1.5x the loop with its accumulators in memory); the
-    entries outside those blocks (the columns past the last four, the last odd row) one sum at a time."""
-    Na = W.shape[0]
-    n2, n4 = Na - Na % 2, Na - Na % 4
-    for aa in range(0, n2, 2):
-        for b0 in range(0, n4, 4):
-            c0 = c1 = c2 = c3 = d0 = d1 = d2 = d3 = r = s = 0.0
-            for j in range(nB):
-                w, v = W[aa, j], W[aa + 1, j]
-                z0, z1, z2, z3 = Z[b0, j], Z[b0 + 1, j], Z[b0 + 2, j], Z[b0 + 3, j]
-                c0 += w * z0
-                c1 += w * z1
-                c2 += w * z2
-                c3 += w * z3
-                d0 += v * z0
-                d1 += v * z1
-                d2 += v * z2
-                d3 += v * z3
-                if b0 == 0:
-                    r += w * y[j]
-                    s += v * y[j]
-            S[aa, b0], S[aa, b0 + 1], S[aa, b0 + 2], S[aa, b0 + 3] = c0, c1, c2, c3
-            S[aa + 1, b0], S[aa + 1, b0 + 1], S[aa + 1, b0 + 2], S[aa + 1, b0 + 3] = d0, d1, d2, d3
-            if b0 == 0:
-                rhs[aa], rhs[aa + 1] = r, s
-    for a in range(Na):
-        for bb in range(0 if a >= n2 else n4, Na):
-            c = 0.0
-            for j in range(nB):
-                c += W[a, j] * Z[bb, j]
-            S[a, bb] = c
-        if a >= n2 or n4 == 0:
-            r = 0.0
-            for j in range(nB):
-                r += W[a, j] * y[j]
-            rhs[a] = r
-
-
 @jit()
 def _nb_env_step(e, s, work, state, const, table, track, veh, irr, outs):
     """Step ``s`` (index into the history outputs) of env ``e``: one Newmark step (the algorithm of
@@ -291,7 +203,7 @@ def _nb_env_step(e, s, work, state, const, table, track, veh, irr, outs):
     want_x)`` (optional histories of contact forces, states, accelerations and axle states)."""
     step_index = state[3]
     k = step_index[e] + 1
-    step_index[e] = k  # (read only above; set here so that the truncated copies of profile_env advance too)
+    step_index[e] = k
     # ---- axle rows by quintic Hermite interpolation, irregularity by its spline
     _nb_rows(e, k, state, const, table, irr, not track[2], work)
     _nb_env_solve(e, e, s, work, state, const, track, veh, outs)
@@ -322,8 +234,14 @@ def _nb_env_solve(e, es, s, work, state, const, track, veh, outs):
     for j in range(n):
         u[j] = a0 * q[es, j] + a2 * qd[es, j] + a3 * qdd[es, j]
         w[j] = a1 * q[es, j] + a4 * qd[es, j] + a5 * qdd[es, j]
-    # G w, G u, G' w over the track DOFs (each sum in the order j = 0, 1, ...)
-    _nb_axle_dots(G, Gd, G, w, u, nB, Gw, GdwB, GuB, True)
+    # G w, G' w, G u over the track DOFs
+    for ax in range(Na):
+        gw = gdw = gu = 0.0
+        for j in range(nB):
+            gw += G[ax, j] * w[j]
+            gdw += Gd[ax, j] * w[j]
+            gu += G[ax, j] * u[j]
+        Gw[ax], GdwB[ax], GuB[ax] = gw, gdw, gu
     # ---- vehicle elimination, per vehicle
     for jv in range(Nv):
         oa = jv * na
@@ -432,10 +350,18 @@ def _nb_env_solve(e, es, s, work, state, const, track, veh, outs):
             zt = zeta[ax]
             for j in range(nB):
                 y0[j] += Z[ax, j] * zt
-        # Woodbury capacitance system (Na x Na), Gaussian elimination with partial pivoting
-        _nb_capacitance(W, Z, y0, nB, small, rhs)
+        # Woodbury capacitance system (I + W Z^T) s = W y0 (Na x Na), Gaussian elimination with partial pivoting
         for aa in range(Na):
+            for bb in range(Na):
+                c = 0.0
+                for j in range(nB):
+                    c += W[aa, j] * Z[bb, j]
+                small[aa, bb] = c
             small[aa, aa] += 1.0
+            c = 0.0
+            for j in range(nB):
+                c += W[aa, j] * y0[j]
+            rhs[aa] = c
         _nb_gauss_solve(small, rhs, Na, perm, tmp)
         for j in range(nB):
             q1[j] = y0[j]
@@ -445,7 +371,13 @@ def _nb_env_solve(e, es, s, work, state, const, track, veh, outs):
                 q1[j] -= Z[ax, j] * ra
     # ---- back-substitution of the vehicle DOFs
     # G x, G' x and, for the contact forces below, G'' x (into za, free from here on)
-    _nb_axle_dots(G, Gd, Gdd, q1, q1, nB, GxB, GdxB, za, want_c or want_x)
+    for ax in range(Na):
+        gx = gdx = gddx = 0.0
+        for j in range(nB):
+            gx += G[ax, j] * q1[j]
+            gdx += Gd[ax, j] * q1[j]
+            gddx += Gdd[ax, j] * q1[j]
+        GxB[ax], GdxB[ax], za[ax] = gx, gdx, gddx
     for jv in range(Nv):
         oa = jv * na
         for ki in range(ni):

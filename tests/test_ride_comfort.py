@@ -220,20 +220,6 @@ def test_block_rms_and_p95_by_hand():
     np.testing.assert_allclose(p95(np.column_stack([r, 2 * r])), [4.75, 9.5], rtol=1e-15)
 
 
-def test_p95_is_numpy_percentile_exactly():
-    """``p95`` (own order statistics and interpolation, for speed) equals ``numpy.percentile(v, 95, axis=0)``
-    bit for bit, for 1 to 60 values, one or several channels, ties and values of many scales."""
-    from ttb_env.ride_comfort import _p95
-
-    rng = np.random.default_rng(3)
-    for n in range(1, 61):
-        for scale in (1e-4, 1.0, 1e5):
-            v = rng.random((n, 3)) * scale
-            v[rng.random((n, 3)) < 0.2] = v[0, 0]  # ties
-            assert np.array_equal(_p95(v), np.percentile(v, 95.0, axis=0))
-            assert p95(v[:, 1]) == np.percentile(v[:, 1], 95.0)
-
-
 def test_block_rms_unequal_rms_inside_a_block():
     fs = 10.0
     a_w = np.r_[np.full(25, 3.0), np.full(25, 4.0)]  # one block: sqrt((9 + 16) / 2)

@@ -536,21 +536,8 @@ def p95(values):
         ``j = floor(h)`` (:func:`numpy.percentile`, method "linear"); same unit as ``values``.
     """
     v = _record("values", values)
-    out = _p95(v)
+    out = np.percentile(v, 95.0, axis=0)
     return float(out) if v.ndim == 1 else out
-
-
-def _p95(v):
-    """:func:`numpy.percentile` ``(v, 95, axis=0)``, method "linear", of finite ``v`` (n, ...) with n >= 1, in
-    numpy's operations and order (the same numbers, without its ~80 us of overhead on a few values)."""
-    s, n, q = np.sort(v, axis=0), v.shape[0], 95.0 / 100.0
-    h = (n - 1) * q  # numpy's virtual index of "linear"
-    if h >= n - 1:
-        return s[n - 1]
-    j = int(math.floor(h))
-    t = h - j
-    a, b = s[j], s[j + 1]
-    return b - (b - a) * (1.0 - t) if t >= 0.5 else a + (b - a) * t
 
 
 def _p95_of(name, a, fs, weighting, block):
@@ -559,7 +546,7 @@ def _p95_of(name, a, fs, weighting, block):
 
 def _p95_of_weighted(name, y, fs, block):
     """95th percentile of the block r.m.s. values of a weighted record ``y`` (validated)."""
-    return _p95(_block_rms(name, y, fs, block))
+    return np.percentile(_block_rms(name, y, fs, block), 95.0, axis=0)
 
 
 def n_mv_vertical(a_z, fs, block=EN12299_BLOCK):
@@ -727,12 +714,7 @@ def vertical_comfort(a_z, fs, block=EN12299_BLOCK, step=1.0):
     """
     a = _record("a_z", a_z)
     fs = _positive_fs(fs, FS_MIN)
-    return _vertical_comfort(a, fs, _positive_duration("block", block), _positive_duration("step", step))
-
-
-def _vertical_comfort(a, fs, block, step):
-    """:func:`vertical_comfort` of a finite float record ``a`` (n_samples, n_channels) with ``fs`` [Hz], ``block``
-    and ``step`` [s] valid (an environment's record at its episode's end: without validating it again)."""
+    block, step = _positive_duration("block", block), _positive_duration("step", step)
     y = _filtered(a, fs, "Wb")
     return 6.0 * _p95_of_weighted("a_z", y, fs, block), _cc_of_weighted(y, fs, block, step).max(axis=0)
 

@@ -165,16 +165,10 @@ def sperling_wz(a, fs, direction="vertical", band=(0.5, 30.0)):
     direction = _direction_name(direction)
     f_lo, f_hi = _band(band)
     rows = np.ascontiguousarray(x.T) if x.ndim == 2 else x[None]   # (n_records, n): one record per row
-    wz = _sperling_wz_rows(rows, fs, direction, f_lo, f_hi)
-    return float(wz[0]) if x.ndim == 1 else wz
-
-
-def _sperling_wz_rows(rows, fs, direction, f_lo, f_hi):
-    """:func:`sperling_wz` of validated records, one per row of ``rows`` (n_records, n) [m/s^2], finite;
-    ``fs`` [Hz], band ``f_lo, f_hi`` [Hz] checked by the caller.  Returns Wz, shape (n_records,)."""
     n = rows.shape[1]
     sel, B2 = _sperling_band(n, fs, direction, f_lo, f_hi)
-    return _nb_weighted_power(np.fft.rfft(rows, axis=-1), sel, B2, n) ** 0.15
+    wz = _nb_weighted_power(np.fft.rfft(rows, axis=-1), sel, B2, n) ** 0.15
+    return float(wz[0]) if x.ndim == 1 else wz
 
 
 @jit()

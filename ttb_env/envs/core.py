@@ -494,35 +494,23 @@ class EnvCore:
         its records: Sperling's ride index (worst car), the peak deck acceleration [m/s²] low-passed as EN 1990
         A2 prescribes, EN 12299's vertical mean comfort ``6 a_ZP95`` [-] and largest continuous comfort ``Cc_z``
         [m/s²] (worst car; an episode shorter than one 5 s block counts as one block of its own length; NaN for a
-        non-finite record), the EN 1990 comfort level of the peak body acceleration."""
+        non-finite record of at most 16 samples), the EN 1990 comfort level of the peak body acceleration.  The
+        metric functions validate the records: a longer non-finite record raises their ``ValueError``."""
         E, fs = self.E, self.task.fs
         if not self.records_valid[i]:  # restored without its records: what they give is unknown
             return math.nan, math.nan, math.nan, math.nan, comfort.en1990_comfort_level(float(E.peak_az[i].max()))
         nrec = min(E.rec_i[i], E.n_tot[i])
         rec, deck = E.rec_az[i, :nrec], E.rec_deck[i, :nrec]
-        # records of a finite run (the rule): Sperling's computation without re-validating its input and the
-        # compiled EN 1990 filter (the same numbers); a non-finite record takes the checked functions
-        checked = not (np.isfinite(rec).all() and np.isfinite(deck).all())
-        if len(rec) <= 16:
-            wz = [0.0]
-        elif checked:
-            wz = sperling.sperling_wz(rec, fs)  # (one value per car)
-        else:
-            wz = sperling._sperling_wz_rows(np.ascontiguousarray(rec.T), float(fs), "vertical", 0.5, 30.0)
-        if len(deck) < 8:
-            en = float(np.abs(deck).max()) if len(deck) else 0.0
-        elif not checked:
+        wz = sperling.sperling_wz(rec, fs) if len(rec) > 16 else [0.0]  # (one value per car)
+        if len(deck) >= 8:
             en = float(_nb_sos_absmax(self.task.en1990_sos(), deck))
         else:
-            from scipy.signal import sosfilt
-
-            en = float(np.abs(sosfilt(self.task.en1990_sos(), deck, axis=0)).max())
-        nmv = cc = math.nan  # (a non-finite record: as its other metrics)
-        if not checked and len(rec) <= 16:
-            nmv = cc = 0.0
-        elif not checked:  # a record shorter than one 5 s block: one block of its own length
+            en = float(np.abs(deck).max()) if len(deck) else 0.0
+        if len(rec) <= 16:
+            nmv = cc = 0.0 if np.isfinite(rec).all() else math.nan
+        else:  # (a record shorter than one 5 s block: one block of its own length)
             block = min(ride_comfort.EN12299_BLOCK, len(rec) / fs)
-            nmv, cc = (float(v.max()) for v in ride_comfort._vertical_comfort(rec, fs, block, 1.0))
+            nmv, cc = (float(v.max()) for v in ride_comfort.vertical_comfort(rec, fs, block))
         return float(max(wz)), en, nmv, cc, comfort.en1990_comfort_level(float(E.peak_az[i].max()))
 
     def recorded_body_acceleration(self, i=0):

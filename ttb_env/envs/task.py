@@ -423,9 +423,6 @@ class Task:
     def actions(self, action, shape):
         """``action`` as a C-contiguous float64 array of ``shape``; a clear error for anything else (the
         commands' range [-1, 1] and finiteness are the transition's to check)."""
-        if type(action) is np.ndarray and action.dtype is _F64 and action.shape == shape \
-                and action.flags.c_contiguous:  # (what np.ascontiguousarray below would return: ~0.4 us less)
-            return action
         a = np.asarray(action)
         if a.dtype.kind not in "iuf":
             raise ValueError(f"action = {action!r} is invalid: valid is an array of real commands in [-1, 1] "
@@ -455,9 +452,6 @@ class Task:
             fc = min(max([30.0] + [max(1.5 * b.frequency(1), b.frequency(3)) for b in spans]), 0.45 * self.fs)
             self._en_sos = np.ascontiguousarray(butter(4, fc, fs=self.fs, output="sos"))
         return self._en_sos
-
-
-_F64 = np.dtype(np.float64)  # (numpy's one native float64 dtype: compared by identity, ~0.2 us less than ==)
 
 
 def _as_line(line):

@@ -464,20 +464,6 @@ def _nb_steps_par(n_steps, state, const, table, track, veh, irr, outs):
 
 
 @jit()
-def _nb_put_coefficients(c, j0, m, C, e):
-    """``C[e, :m] = c[:, j0:j0 + m].T`` and ``C[e, m:] = 0``: the spline table of the batched solver from
-    PPoly coefficients ``c`` (4, M) (a plain copy; ``j0 + m <= M``, ``m <= C.shape[1]``)."""
-    if j0 < 0 or m < 0 or j0 + m > c.shape[1] or m > C.shape[1]:
-        raise ValueError("_nb_put_coefficients: the columns j0 ... j0 + m - 1 must lie in c and m rows in C[e]")
-    for i in range(m):
-        for k in range(4):
-            C[e, i, k] = c[k, j0 + i]
-    for i in range(m, C.shape[1]):
-        for k in range(4):
-            C[e, i, k] = 0.0
-
-
-@jit()
 def _nb_loads(e, setting, fi0, fa0):
     """The load vectors ``fi0, fa0`` (N, Nv, n_i / n_a) of env ``e``: gravity and preload ``f0 + B^T ((k - k0)
     Delta_s)`` minus the extra element forces ``B^T f_el`` (bump stops; zeros add nothing), ``setting`` as in

@@ -45,7 +45,6 @@ import numpy as np
 from scipy.interpolate import CubicSpline, PPoly
 
 from ..physics.track import TrackBridgeModel
-from .step_kernels import _nb_put_coefficients
 
 __all__ = ["ShapeTable", "hermite_weights", "arrow_blocks"]
 
@@ -213,9 +212,7 @@ class _SplineTable:
             self.active[e] = False
             return
         pp = _as_ppoly(profile, x_range)
-        xb, c = pp.x, pp.c  # c: (4, m) (scipy's properties, ~2 us each: read once)
-        full = c
-        j0 = 0
+        xb, c = pp.x, pp.c  # c: (4, m)
         if x_range is not None:
             lo, hi = x_range
             j0 = max(0, int(xb.searchsorted(lo, side="right")) - 2)
@@ -223,11 +220,8 @@ class _SplineTable:
             xb, c = xb[j0:j1 + 1], c[:, j0:j1]
         m = c.shape[1]
         self._grow(m)
-        if full.ndim == 2 and full.dtype == np.float64 and full.flags.c_contiguous:
-            _nb_put_coefficients(full, j0, m, self.C, e)  # (the transposed copy compiled: ~4x faster)
-        else:
-            self.C[e, :m] = c.T
-            self.C[e, m:] = 0.0
+        self.C[e, :m] = c.T
+        self.C[e, m:] = 0.0
         self.xb[e, : m + 1] = xb
         self.xb[e, m + 1:] = xb[-1]
         self.n_int[e] = m

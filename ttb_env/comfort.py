@@ -461,13 +461,10 @@ class WeightingFilter:
     Implementation: direct form II transposed (DF2T), the recursion of
     :func:`scipy.signal.sosfilt`, per section ``y = b0 x + z0``,
     ``z0 <- b1 x - a1 y + z1``, ``z1 <- b2 x - a2 y``. For a scalar sample it runs as a
-    plain-Python loop over the sections (about 1 us per call, against about 27 us for
-    one ``sosfilt`` call with ``zi``). For a channel array the same cascade is applied as
-    one linear map ``[z'; y] = M [z; u]`` (``M`` of size ``2 n_sections + 1``, built from
-    the DF2T recursion), one matrix product per step (about 4 us per call including the
-    input checks, for 1 to ~64 channels, against about 21 us for the DF2T recursion
-    vectorised with numpy). Both agree with :meth:`filter` to round-off (relative
-    1e-13). Constructing a filter (the design) takes about 2 ms.
+    plain-Python loop over the sections (cheaper than one ``sosfilt`` call with ``zi``).
+    For a channel array the same cascade is applied as one linear map ``[z'; y] = M [z; u]``
+    (``M`` of size ``2 n_sections + 1``, built from the DF2T recursion), one matrix product
+    per step. Both agree with :meth:`filter` to round-off (relative 1e-13).
     """
 
     def __init__(self, fs, weighting="Wk", method="matched"):

@@ -226,7 +226,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         self.solver = core.solver if core.physics == "fast" else core.exact
         self._done = False
         self.speed = v
-        self._scenario = None  # (built on first use: ~40 us per reset otherwise)
+        self._scenario = None  # (built on first use: most episodes never read it)
         self.profile = core.episode_profiles[0]
         self.distance = self.task.distance
         self.n_steps_episode = int(core.n_steps_episode[0])

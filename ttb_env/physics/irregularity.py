@@ -151,8 +151,6 @@ def _parse_spectrum(spectrum):
 
 
 def _real(name, value):
-    if type(value) is float and math.isfinite(value):  # (the common case, without the ABC checks: ~1 us less)
-        return value
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ValueError(f"{name} must be a finite real number; got {value!r}")
     value = float(value)
@@ -466,7 +464,7 @@ def _solve_1_4_1(b):
 def clamped_spline_uniform(x0, h, y, slope_first, slope_last) -> PPoly:
     """The cubic spline through ``y`` on the uniform grid ``x_j = x0 + j h`` [m] with given end
     slopes (clamped ends): ``scipy.interpolate.CubicSpline(x, y, bc_type=((1, s0), (1, s1)))``
-    without its general set-up (~10x faster for 5000 nodes; equal to round-off, tested).
+    without its general set-up, which dominates for long grids (equal to round-off, tested).
 
     The node slopes ``m_j`` solve ``m_{j-1} + 4 m_j + m_{j+1} = 3 (y_{j+1} - y_{j-1}) / h``
     (:func:`_solve_1_4_1`); on interval ``j`` the cubic is the Hermite interpolant of ``y_j, y_{j+1},
@@ -534,10 +532,9 @@ class IrregularityProfile:
     Notes
     -----
     Evaluation builds ``exp(i Omega_k x_j)`` for all points and components by a cumulative
-    product (equally spaced Omega_k) and contracts it with the complex amplitudes: about
-    0.2 ms for 20 points x 2000 components, about the same for one derivative or all three
-    (:meth:`derivatives`). :meth:`precompute` tabulates the profile on a
-    grid and replaces it by a cubic spline (about 20 us per call), for points inside the
+    product (equally spaced Omega_k) and contracts it with the complex amplitudes, at about
+    the same cost for one derivative or all three (:meth:`derivatives`). :meth:`precompute`
+    tabulates the profile on a grid and replaces it by a cubic spline, for points inside the
     grid; points outside fall back to the exact sum. Picklable; deterministic for a given
     generator state. Spline and exact values differ by the interpolation error only
     (see :meth:`precompute`), so do not mix the two within one finite-difference.
@@ -579,7 +576,7 @@ class IrregularityProfile:
     @property
     def _c(self):
         """Complex amplitudes ``c_k = A_k exp(i phi_k)`` [m], shape (N,)."""
-        if self._cw is None:  # (cos and sin compiled: ~6x faster than numpy's complex exp, the same numbers)
+        if self._cw is None:  # (cos and sin compiled rather than numpy's complex exp: the same numbers)
             self._cw = _nb_phasors(self.amplitude, self.phase)
         return self._cw
 
@@ -797,8 +794,8 @@ class IrregularityProfile:
         The spline interpolates the exact ``r`` on the grid with the exact end slopes
         (clamped ends); ``nu = 1, 2`` are the spline's derivatives. Points outside the
         grid keep using the exact sum. A uniform grid is tabulated by a chirp-z transform
-        (:class:`_ChirpPlan`, two ``scipy.fft`` transforms, exact to round-off; ~0.2 ms for 5 000
-        points x 2000 components), a non-uniform one by the direct sum (~1 s for 20 000 points).
+        (:class:`_ChirpPlan`, two ``scipy.fft`` transforms, exact to round-off), a non-uniform one by
+        the direct sum (far slower for long grids).
 
         Parameters
         ----------

@@ -1,6 +1,5 @@
 """Compiled kernels of the irregularity profiles (:mod:`ttb_env.physics.irregularity`): the complex amplitudes
-and the cubic-spline sweeps, numpy's operations in numpy's order, no fused multiply-adds (the same numbers,
-~2-5x faster)."""
+and the cubic-spline sweeps, numpy's operations in numpy's order, no fused multiply-adds (the same numbers)."""
 
 from __future__ import annotations
 
@@ -15,7 +14,7 @@ from ..jit import jit
 def _nb_phasors(amplitude, phase):
     """The complex amplitudes ``c_k = A_k cos(phi_k) + i A_k sin(phi_k)`` [m], shape (N,), of amplitudes ``A_k``
     [m] and phases ``phi_k`` [rad] (N,): numpy's ``A * np.cos(phi)``, ``A * np.sin(phi)`` (the same libm
-    functions; each pair by one ``sincos``, ~2x faster)."""
+    functions; each pair by one ``sincos``)."""
     c = np.empty(phase.shape[0], np.complex128)
     for k in range(phase.shape[0]):
         c[k] = complex(amplitude[k] * math.cos(phase[k]), amplitude[k] * math.sin(phase[k]))

@@ -30,7 +30,7 @@ system (30) with the matrices at ``t + dt``, as in ``CMSSolver``.
 The effective track matrix ``A_T = K_T + a0 M_T + a1 C_T`` is constant, symmetric
 positive definite and banded (DOFs numbered node by node along ``x``, rail and
 bridge interleaved: half-bandwidth 7).  It is factorised once by banded Cholesky
-(LAPACK ``dpbtrf``; SuperLU's solve was 4x slower per right-hand side and far
+(LAPACK ``dpbtrf``; SuperLU's solve was slower per right-hand side, and far
 slower for many), its inverse columns at the rail DOFs are precomputed (6 MB at
 h = 0.25 m for the paper), and the axle/vehicle coupling, which lives on the
 ``Na`` axle rows, is handled per step by a Schur complement of size ``Na + Ni``

@@ -7,9 +7,8 @@ actions, autoresets included, measured for ``--duration`` seconds after a warm-u
 env: after every sub-env has ended its first episode, so that the measured window has the
 steady share of resets; all sub-envs start together, and at N = 1024 the first episode ends
 only after ~100 steps of ~40 ms), and
-given as a ratio to the plain baseline measured in the same run: the single env with
-``backend="exact"`` (the analytic-shape ``CMSSolver`` stepped in Python between the compiled stages
-of the same transition).  The batched env is measured serially and, at ``--parallel-sizes``, with
+given as a ratio to the baseline measured in the same run: the single env (one compiled call per
+step).  The batched env is measured serially and, at ``--parallel-sizes``, with
 its envs spread over numba's threads in chunks.  The machine may be
 shared: compare ratios, not absolute figures, across runs.  Memory per env is what
 ``tracemalloc`` sees allocated by building and resetting the env(s) (numpy arrays included),
@@ -46,14 +45,14 @@ def _timed(step, duration):
             return n / el
 
 
-def bench_single(env_id, duration, backend="exact"):
+def bench_single(env_id, duration):
     import gymnasium as gym
 
     import tracemalloc
 
-    gym.make(env_id, backend=backend).unwrapped.reset(seed=0)  # imports, compiles / loads kernels outside the trace
+    gym.make(env_id).unwrapped.reset(seed=0)  # imports, compiles / loads kernels outside the trace
     tracemalloc.start()
-    env = gym.make(env_id, backend=backend).unwrapped
+    env = gym.make(env_id).unwrapped
     env.reset(seed=0)
     mem = tracemalloc.get_traced_memory()[0] / 2**20
     tracemalloc.stop()
@@ -162,10 +161,8 @@ def main(argv=None):
     results = {"cpu_count": os.cpu_count(), "load_avg_start": os.getloadavg(), "ids": {}}
     for env_id in args.ids:
         rows = []
-        base, mem1 = bench_single(env_id, args.duration, "exact")
-        rows.append(("single env (exact)", 1, base, mem1))
-        fast, memc = bench_single(env_id, args.duration, "compiled")
-        rows.append(("single env (compiled)", 1, fast, memc))
+        base, mem1 = bench_single(env_id, args.duration)
+        rows.append(("single env", 1, base, mem1))
         for n in args.sb3_sizes:
             rows.append(("SB3 DummyVecEnv", n, bench_sb3(env_id, n, "dummy", args.duration), None))
         if not args.no_subproc:
@@ -180,10 +177,10 @@ def main(argv=None):
             r = bench_batched(env_id, n, args.duration, parallel=True)
             rows.append((f"batched ({r['kind']})", n, r["rate"], r["mem_mb_per_env"]))
         # the single-env baseline again at the end: the load may have changed
-        base2, _ = bench_single(env_id, args.duration, "exact")
+        base2, _ = bench_single(env_id, args.duration)
         print(f"\n{env_id}  (baseline {base:.0f} env steps/s at the start, {base2:.0f} at the end; "
               f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
-        print(f"| {'setup':28s} | {'N':>5s} | {'env steps/s':>12s} | {'x exact':>8s} | {'MB/env':>7s} |")
+        print(f"| {'setup':28s} | {'N':>5s} | {'env steps/s':>12s} | {'x single':>8s} | {'MB/env':>7s} |")
         print(f"|{'-' * 30}|{'-' * 7}|{'-' * 14}|{'-' * 10}|{'-' * 9}|")
         for name, n, rate, mem in rows:
             ms = f"{mem:7.2f}" if mem is not None else "      -"

@@ -41,10 +41,11 @@ def _rate(step, duration, n_per=1):
 def measure(cfg, duration, batch):
     from ttb_env.envs.ttb import TrainTrackBridgeEnv
     from ttb_env.solver.batched import BatchedCMSSolver
+    from ttb_env.solver.cms import CMSSolver
 
-    env = TrainTrackBridgeEnv(backend="exact", **cfg)
+    env = TrainTrackBridgeEnv(**cfg)
     env.reset(seed=0, options={"speed": 70.0})
-    s = env.solver
+    s = CMSSolver(env.scenario, env.profile, env.track_model, env.task.irr_ramp)
     single = _rate(s.step, duration)
     out = dict(single=single, nB=s.nB, Na=s.Na, n=s.n)
     for ts in ("auto", "woodbury", "direct"):

@@ -10,8 +10,7 @@ For each ``n_envs`` two PPO models with the ``ppo.yml`` hyperparameters of the i
 * **batched**: the id's natively batched vector env through :class:`agents.vecenv.SB3VecEnvAdapter`
   (what ``train.py`` trains on: one process, all sub-envs stepped by one compiled call), and
 * **dummy**: ``n_envs`` copies of the single env in SB3's ``DummyVecEnv`` (``make_vec_env``, what
-  rl-zoo3 and a plain SB3 script use; with ``render_mode=None``, so that the copies run the same compiled
-  backend: ``make_vec_env``'s default ``render_mode="rgb_array"`` selects the exact, rendering backend),
+  rl-zoo3 and a plain SB3 script use; each copy steps the same compiled physics, one call per env),
 
 each first for one warm-up rollout (compilation, first resets), then alternately (batched, dummy,
 batched, ...) for ``--rounds`` timed ``learn()`` calls of ``--rollouts`` rollouts each, so that both see
@@ -67,9 +66,7 @@ def make_venv(kind: str, env_id: str, n_envs: int, seed: int, norm_kwargs):
         venv = SB3VecEnvAdapter(vec.unwrapped)
         venv.seed(seed)
     else:
-        # render_mode None: make_vec_env's default render_mode="rgb_array" would select the env's exact
-        # (rendering) backend, ~20x slower per step than the compiled one that the batched env runs
-        venv = make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs={"render_mode": None})
+        venv = make_vec_env(env_id, n_envs=n_envs, seed=seed)
     return venv if norm_kwargs is None else VecNormalize(venv, **norm_kwargs)
 
 

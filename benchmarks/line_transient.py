@@ -41,7 +41,7 @@ def passive_run(env, speed, irregularity, seed=1000):
             break
     core = env._core
     t, a = core.recorded_body_acceleration(0)
-    sw = core.solver.switches[0] if core.solver is not None else core.exact.switches
+    sw = core.solver.switches[0]
     return t, a, float(info["a_w"]), int(sw)
 
 

@@ -18,7 +18,7 @@ Each configuration is built (a refusal counts apart: a ``ValueError`` that names
 ``"... is invalid"``, or the memory check); then ``--steps`` steps of random actions in [-1.2, 1.2]
 (clipping included) from a fixed seed, again from the same seed (determinism), and from a reset at a random
 speed of the range (the ``speed`` option).  One configuration in ten also runs a 4-env vector env with
-autoresets, one in twenty the exact backend (20 steps).  Counts:
+autoresets.  Counts:
 
 * internal errors: any exception at construction that is not such a refusal, and any exception after it
   (reset, step, close);
@@ -230,9 +230,6 @@ def main(argv=None):
             counts["steps"] += 3 * a.steps
             if c % 10 == 0:
                 counts["steps"] += 4 * vector_steps(env_id, cfg, problems, where)
-            if c % 20 == 0:
-                exact = gym.make(env_id, backend="exact", **cfg)
-                counts["steps"] += len(steps(exact, 1000 + c, np.random.default_rng(c), 20, problems, where + " exact"))
             env.close()
             counts["ran"] += 1
             per_id[env_id][0] += 1

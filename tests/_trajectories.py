@@ -18,8 +18,10 @@ from ttb_env.envs import ENV_CONFIGS
 N_VEC = 16           #: sub-envs of the vector rollouts
 VEC_STEPS = 300      #: vector steps (several autoresets on every id)
 SINGLE_EXTRA = 40    #: steps of the second episode of the single rollouts
-EXACT_STEPS = 40     #: steps of the exact-backend rollout
-EXACT_IDS = ("ttb_env/TrainTrackBridge-v0", "ttb_env/TrainTrackBridge-v1", "ttb_env/TrainTrackBridge-v2")  #: ids with an exact-backend rollout
+EXACT_STEPS = 40     #: steps of the rollout recorded with the exact physics
+#: ids with a rollout recorded with the exact physics (their files hold it; a file written anew stores the compiled
+#: env's rollout under that name)
+EXACT_IDS = ("ttb_env/TrainTrackBridge-v0", "ttb_env/TrainTrackBridge-v1", "ttb_env/TrainTrackBridge-v2")
 #: the stored trajectories (file in tests/data) and the ids each holds
 RELEASES = {"trajectories_29eb3cb.npz": ("ttb_env/TrainTrackBridge-v0", "ttb_env/PaperCar-v0",
                                          "ttb_env/FullCarComfort-v0"),
@@ -70,8 +72,13 @@ def _stack(store, n_steps, shape_of):
 
 
 def rollout_single(env_id, backend="auto", n_extra=SINGLE_EXTRA, max_steps=None):
-    """One whole episode (seed 7) then ``n_extra`` steps of a second one (seed 8)."""
-    env = gym.make(env_id, backend=backend).unwrapped
+    """One whole episode (seed 7) then ``n_extra`` steps of a second one (seed 8).
+
+    ``backend`` names the stored rollout that this one is compared with: ``"auto"`` the env's own, ``"exact"``
+    the one recorded with the exact physics (``CMSSolver``, analytic shapes), which the envs had as a second
+    backend until issue 33: the env, which steps only the compiled physics, replays it to the round-off of the
+    shape tables."""
+    env = gym.make(env_id).unwrapped
     rng = np.random.default_rng(1234)
     p = f"single/{backend}/{env_id}"
     obs, rew, term, trunc, store = [], [], [], [], {}

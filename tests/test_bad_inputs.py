@@ -135,9 +135,8 @@ def test_bad_reset_options_name_the_option(options, name):
         env.reset(seed=0, options={"sped": 30.0})
 
 
-@pytest.mark.parametrize("backend", ["compiled", "exact"])
-def test_bad_actions_and_stepping_past_the_end(backend):
-    env = gym.make(ID, backend=backend, speed_range=(90.0, 90.0), mr=8)
+def test_bad_actions_and_stepping_past_the_end():
+    env = gym.make(ID, speed_range=(90.0, 90.0), mr=8)
     env.reset(seed=0)
     n = env.action_space.shape[0]
     for bad, match in ((np.zeros(n, complex), "real commands"), ("abc", "array of real commands"),

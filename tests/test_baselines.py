@@ -18,7 +18,7 @@ ENV_ID = "ttb_env/TrainTrackBridge-v0"
 
 @pytest.fixture(scope="module")
 def env():
-    e = gym.make(ENV_ID, mr=8, backend="exact")  # the tests read the exact solver's state
+    e = gym.make(ENV_ID, mr=8)  # the tests read the solver's state (env 0 of its one-env batch)
     yield e
     e.close()
 
@@ -67,7 +67,7 @@ def test_layout_matches_env(env):
     obs, _ = env.reset(seed=0)
     for _ in range(5):
         obs, *_ = env.step(env.action_space.sample())
-    _, rate = env.unwrapped.solver.suspension_state()
+    rate = env.unwrapped.solver.suspension_state()[1][0]
     _, _, _, irate, ipos = lay.obs_index()
     np.testing.assert_allclose(obs[irate] * lay.obs.rate_scale, rate[:, env.unwrapped.ctrl_idx], rtol=1e-5,
                                atol=1e-8)
@@ -209,7 +209,7 @@ def test_estimator_tracks_true_velocity(env):
         st, err, ref = None, [], []
         for i in range(80):
             _, st = pi.predict(obs, state=st, episode_start=[i == 0])
-            _, vel, _ = u.solver.vehicle_state()
+            vel = u.solver.vehicle_state()[1][0]
             v_true = vel[:, [ib]] + pi.layout.arm * u.L_pivot * vel[:, [ip]]
             err.append(st[:, 0:1] + pi.layout.arm * st[:, 1:2] - v_true)
             ref.append(v_true)

@@ -75,21 +75,24 @@ def test_random_episodes_have_no_nan_anywhere():
 
 
 @pytest.mark.parametrize("env_id", SPAN_IDS)
-def test_passive_env_equals_solver_simulate(env_id):
-    env = gym.make(env_id, backend="exact", **FAST).unwrapped
+def test_passive_env_equals_the_exact_solver(env_id):
+    """A passive episode of the env (its one physics: tabulated shapes, compiled) against the exact solver's
+    passage of the same scenario and track (``simulate(physics="exact")``: ``CMSSolver``, analytic shapes): the
+    car bodies' accelerations at every solver step (the env's records) to the round-off of the shape tables."""
+    env = gym.make(env_id, **FAST).unwrapped
     env.reset(seed=3)
-    acc = []
     done = False
     while not done:
-        _, _, done, _, _ = env.step(np.zeros(env.action_space.shape))
-        acc.append(env.solver.vehicle_state()[2][:, env.task.body_z].copy())
-    steps = env.solver.step_index
+        _, _, done, _, info = env.step(np.zeros(env.action_space.shape))
+    assert info["bump_stop_force_peak"] == 0.0  # (no stop reached: the passage has none)
+    steps = int(env.solver.step_index[0])
     res = simulate(env.scenario, env.profile, duration=steps * env.solver.dt, static=False,
                    track_model=env.track_model, irregularity_ramp=env.config["irregularity_ramp"], physics="exact")
-    ref = res.vehicle("a")[env.n_sub::env.n_sub, :, env.task.body_z]
-    got = np.array(acc)
+    assert res.physics == "exact"
+    ref = res.vehicle("a")[:, :, env.task.body_z]
+    _, got = env.recorded_body_acceleration()
     assert got.shape == ref.shape
-    assert np.abs(got - ref).max() <= 1e-12 * np.abs(ref).max()
+    assert np.abs(got - ref).max() <= 1e-8 * np.abs(ref).max()
 
 
 def test_same_seed_same_trajectory_and_options_override():
@@ -116,22 +119,21 @@ def test_same_seed_same_trajectory_and_options_override():
 
 def test_actions_map_to_bounds_and_bad_input_is_rejected():
     # the command map, read from the suspension settings the solver steps with after an action
-    # (stiffness commands first, then damping; +-1: the bounds, 0: the passive values), both backends
-    for backend in ("exact", "compiled"):
-        env = gym.make("ttb_env/TrainTrackBridge-v0", backend=backend, **FAST).unwrapped
-        env.reset(seed=0)
-        n = env.Nv * env.n_ctrl
-        i = env.ctrl_idx
-        k0, c0 = np.tile(env.vehicle_model.k0, (env.Nv, 1)), np.tile(env.vehicle_model.c0, (env.Nv, 1))
-        env.step(np.concatenate([np.ones(n), -np.ones(n)]))
-        k, c = np.reshape(env.solver.k, k0.shape), np.reshape(env.solver.c, c0.shape)
-        assert np.allclose(k[:, i], env.vehicle_model.k0[i] * env.k_range[1]), backend
-        assert np.allclose(c[:, i], env.vehicle_model.c0[i] * env.c_range[0]), backend
-        rest = np.setdiff1d(np.arange(k0.shape[1]), i)
-        assert np.array_equal(k[:, rest], k0[:, rest]) and np.array_equal(c[:, rest], c0[:, rest]), backend
-        env.step(np.zeros(2 * n))
-        k, c = np.reshape(env.solver.k, k0.shape), np.reshape(env.solver.c, c0.shape)
-        assert np.array_equal(k, k0) and np.array_equal(c, c0), backend
+    # (stiffness commands first, then damping; +-1: the bounds, 0: the passive values)
+    env = gym.make("ttb_env/TrainTrackBridge-v0", **FAST).unwrapped
+    env.reset(seed=0)
+    n = env.Nv * env.n_ctrl
+    i = env.ctrl_idx
+    k0, c0 = np.tile(env.vehicle_model.k0, (env.Nv, 1)), np.tile(env.vehicle_model.c0, (env.Nv, 1))
+    env.step(np.concatenate([np.ones(n), -np.ones(n)]))
+    k, c = np.reshape(env.solver.k, k0.shape), np.reshape(env.solver.c, c0.shape)
+    assert np.allclose(k[:, i], env.vehicle_model.k0[i] * env.k_range[1])
+    assert np.allclose(c[:, i], env.vehicle_model.c0[i] * env.c_range[0])
+    rest = np.setdiff1d(np.arange(k0.shape[1]), i)
+    assert np.array_equal(k[:, rest], k0[:, rest]) and np.array_equal(c[:, rest], c0[:, rest])
+    env.step(np.zeros(2 * n))
+    k, c = np.reshape(env.solver.k, k0.shape), np.reshape(env.solver.c, c0.shape)
+    assert np.array_equal(k, k0) and np.array_equal(c, c0)
     a = np.zeros(2 * n)
     a[0] = np.nan
     with pytest.raises(ValueError, match="finite"):
@@ -161,14 +163,13 @@ def test_pickle_render_and_subproc():
     assert env.metadata["render_fps"] > 0
 
 
-def test_compiled_backend_renders_its_own_run():
-    """backend="compiled" with render_mode: the frames are drawn from an exact solver handed the compiled step's
-    state (EnvCore.exact_view), so rendering leaves the run as it is, the view holds the state and configuration
-    of the line, its axle state is the compiled step's, and the frame is the exact backend's picture."""
+def test_env_renders_its_own_run():
+    """With render_mode, the frames are drawn from an exact solver handed the compiled step's state
+    (EnvCore.exact_view), so rendering leaves the run as it is, the view holds the state and configuration
+    of the line, and its axle state is the compiled step's."""
     kw = dict(FAST, speed_range=(90.0, 90.0))
     runs = {name: gym.make("ttb_env/Viaduct-v1", **k, **kw) for name, k in
-            (("drawn", dict(backend="compiled", render_mode="rgb_array")), ("plain", dict(backend="compiled")),
-             ("exact", dict(backend="exact", render_mode="rgb_array")))}
+            (("drawn", dict(render_mode="rgb_array")), ("plain", {}))}
     rng = np.random.default_rng(3)
     obs = {name: env.reset(seed=1)[0] for name, env in runs.items()}
     fast = runs["drawn"].unwrapped.solver
@@ -187,9 +188,8 @@ def test_compiled_backend_renders_its_own_run():
     fa, fad = fast.axle_state(0)
     assert np.abs(va - fa.ravel()).max() <= 1e-8 * np.abs(fa).max()
     assert np.abs(vad - fad.ravel()).max() <= 1e-8 * np.abs(fad).max()
-    img, ref = frames[-1], runs["exact"].render()
-    assert img.shape == ref.shape and img.dtype == np.uint8
-    assert np.mean(img != ref) < 1e-3, np.mean(img != ref)  # the exact backend's picture (same run to ~1e-9)
+    img = frames[-1]
+    assert img.dtype == np.uint8 and img.ndim == 3 and img.std() > 5 and not np.array_equal(img, frames[0])
     assert core.exact_view(0) is view  # built once per episode
 
 
@@ -206,7 +206,7 @@ def test_render_line():
     assert plain.dtype == np.uint8 and plain.ndim == 3 and plain.shape[2] == 3 and plain.std() > 5
     assert np.array_equal(plain, env.render())
     span = line.bridges[0]
-    while s.axle_positions(s.t).max() < span.x_end + 10.0:  # the first axle on span 2
+    while s.axle_positions().max() < span.x_end + 10.0:  # the first axle on span 2
         env.step(np.zeros(env.action_space.shape))
     on_span = env.render()
     assert on_span.shape == plain.shape and np.array_equal(on_span, env.render())

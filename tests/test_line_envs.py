@@ -1,5 +1,5 @@
-"""The environments over a line (ttb_env/Line-v0, ttb_env/Viaduct-v0 and the ``line`` key): the two physics,
-the solver, the line observation, episodes, determinism."""
+"""The environments over a line (ttb_env/Line-v0, ttb_env/Viaduct-v0 and the ``line`` key): the env's physics
+against the exact solver, the line observation, episodes, determinism."""
 
 import numpy as np
 import pytest
@@ -18,9 +18,8 @@ def _short_line():
     return Line((Track(80.0), typical_span(15.0), Track(40.0), *(typical_span(24.0, gap=1.0),) * 3, Track(120.0)))
 
 
-def _env(backend="auto", **kw):
-    return TrainTrackBridgeEnv(backend=backend, **dict(ENV_CONFIGS["ttb_env/Line-v0"], line=_short_line(), **FAST,
-                                                       **kw))
+def _env(**kw):
+    return TrainTrackBridgeEnv(**dict(ENV_CONFIGS["ttb_env/Line-v0"], line=_short_line(), **FAST, **kw))
 
 
 def _episode(env, seed, actions):
@@ -34,35 +33,24 @@ def _episode(env, seed, actions):
     return np.array(out), info
 
 
-def test_compiled_and_exact_physics_agree_over_a_line_with_spans_entering_and_leaving():
-    fast, exact = _env(), _env("exact")
-    acts = np.random.default_rng(0).uniform(-1, 1, (2000,) + fast.action_space.shape)
-    a, ia = _episode(fast, 4, acts)
-    b, ib = _episode(exact, 4, acts)
-    assert a.shape == b.shape and len(a) > 300          # the whole line (terminated at its end)
-    scale = np.abs(b).max(axis=0) + 1e-12
-    assert np.abs(a - b).max(axis=0).max() <= 1e-6 * scale.max()
-    assert np.all(np.abs(a - b).max(axis=0) <= 1e-6 * np.maximum(scale, 1.0))
-    assert exact._core.exact.switches >= 6 and fast._core.solver.switches[0] == exact._core.exact.switches
-    for k in ("bridge_disp_peak", "bridge_acc_peak", "sperling_wz", "bridge_acc_peak_en1990"):
-        assert ia[k] == pytest.approx(ib[k], rel=1e-6, abs=1e-12), k
-    assert ib["bridge_disp_peak"] > 1e-4                 # the spans are loaded (mid-span deflection [m])
-
-
-def test_passive_exact_env_equals_simulate_line():
-    env = _env("exact")
+@pytest.mark.parametrize("env_id", ["ttb_env/Line-v0", "ttb_env/Line-v1"])
+def test_passive_env_equals_the_exact_line_solver(env_id):
+    """A passive episode of the env over the whole line (spans entering and leaving the model) against the exact
+    solver's passage of the same scenario and track (``simulate_line``: ``LineSolver``, analytic shapes): the car
+    bodies' accelerations at every solver step (the env's records) to the round-off of the shape tables."""
+    env = TrainTrackBridgeEnv(**dict(ENV_CONFIGS[env_id], line=_short_line(), **FAST))
     env.reset(seed=3)
-    acc, done = [], False
+    done = False
     while not done:
-        _, _, done, _, _ = env.step(np.zeros(env.action_space.shape))
-        acc.append(env.solver.vehicle_state()[2][:, env.task.body_z].copy())
+        _, _, done, _, info = env.step(np.zeros(env.action_space.shape))
+    assert info["bump_stop_force_peak"] == 0.0 and info["bridge_disp_peak"] > 1e-4  # (the spans are loaded)
     s = env.solver
-    res = simulate_line(env.scenario, env.profile, duration=s.step_index * s.dt, model=env.track_model,
+    res = simulate_line(env.scenario, env.profile, duration=int(s.step_index[0]) * s.dt, model=env.track_model,
                         irregularity_ramp=env.config["irregularity_ramp"], switch_every=env.n_sub)
-    ref = res.va[env.n_sub::env.n_sub, :, env.task.body_z]
-    got = np.array(acc)
-    assert got.shape == ref.shape and res.switches == s.switches >= 6
-    assert np.abs(got - ref).max() <= 1e-12 * np.abs(ref).max()
+    ref = res.va[:, :, env.task.body_z]
+    _, got = env.recorded_body_acceleration()
+    assert got.shape == ref.shape and res.switches == s.switches[0] >= 6
+    assert np.abs(got - ref).max() <= 1e-8 * np.abs(ref).max()
 
 
 def test_line_observation_is_the_geometry_ahead_of_the_first_axle():
@@ -129,14 +117,12 @@ def test_bad_line_key_is_refused():
         TrainTrackBridgeEnv(line=short)
 
 
-@pytest.mark.parametrize("backend", ["compiled", "exact"])
-def test_line_vector_env_equals_single_envs_across_autoresets(backend):
+def test_line_vector_env_equals_single_envs_across_autoresets():
     """The natively batched env over a line (every sub-env in its own configuration of spans) against
-    SyncVectorEnv of single envs, through episode ends and NEXT_STEP autoresets: bit for bit with compiled
-    singles, to the exact physics' tolerance with exact ones."""
+    SyncVectorEnv of single envs, through episode ends and NEXT_STEP autoresets: bit for bit."""
     from test_vector import _compare_to_sync
 
-    n_done = _compare_to_sync("ttb_env/Line-v0", 2, 900, seed=11, backend=backend, line=_short_line(),
+    n_done = _compare_to_sync("ttb_env/Line-v0", 2, 900, seed=11, line=_short_line(),
                               speed_range=(80.0, 90.0), **FAST)
     assert n_done >= 3
 

@@ -55,15 +55,13 @@ def test_multiple_to_command_inverts_and_clips():
 
 
 def test_env_applies_the_command_map():
-    """End to end: the exact env's suspension after a step is the passive value times the map's multiple."""
-    env = gym.make(ENV_ID, backend="exact", **SMALL)
+    """End to end: the env's suspension after a step is the passive value times the map's multiple."""
+    env = gym.make(ENV_ID, **SMALL)
     u = env.unwrapped
     env.reset(seed=0)
     a = np.linspace(-1, 1, env.action_space.shape[0])
     env.step(a)
     s = u.solver
-    if not hasattr(s, "k"):
-        pytest.skip("the exact solver keeps no k, c")
     m = u.Nv * u.n_ctrl
     uk, uc = a[:m].reshape(u.Nv, -1), a[m:].reshape(u.Nv, -1)
     idx = u.ctrl_idx
@@ -77,11 +75,10 @@ def test_env_applies_the_command_map():
 @pytest.mark.parametrize("kw", [{"velocity_estimates": False}, {"velocity_estimates": True},
                                 {"velocity_estimates": False, "full_state": True},
                                 {"velocity_estimates": True, "full_state": True, "controlled": "all"}])
-@pytest.mark.parametrize("backend", ["exact", "compiled"])
-def test_layout_indexes_the_observation(kw, backend):
+def test_layout_indexes_the_observation(kw):
     from agents.baselines import env_observation_layout
 
-    env = gym.make(ENV_ID, backend=backend, **SMALL, **kw)
+    env = gym.make(ENV_ID, **SMALL, **kw)
     u = env.unwrapped
     lay = env_observation_layout(env)
     assert lay.n_obs == env.observation_space.shape[0]
@@ -137,9 +134,8 @@ def _run(env, seed=0):
             return info0, infos
 
 
-@pytest.mark.parametrize("backend", ["exact", "compiled"])
-def test_info_keys_are_the_envs(backend):
-    env = gym.make(ENV_ID, backend=backend, **SMALL, speed_range=(90.0, 90.0))
+def test_info_keys_are_the_envs():
+    env = gym.make(ENV_ID, **SMALL, speed_range=(90.0, 90.0))
     info0, infos = _run(env)
     assert list(info0) == list(ob.INFO_KEYS) + list(ob.SETTING_INFO_KEYS)
     assert list(infos[0]) == list(ob.INFO_KEYS) + list(ob.SETTING_INFO_KEYS) + list(ob.INFO_FLAG_KEYS)

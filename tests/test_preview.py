@@ -19,7 +19,7 @@ def test_preview_is_the_first_bogie_record_where_a_rear_bogie_will_be():
     seen, now, seen_r, now_r = [], [], [], []
     for _ in range(400):
         obs, *_, term, _, _ = env.step(np.zeros(env.action_space.shape))
-        qdd = env._core.P.qdd[0] if env.backend == "exact" else env._core.solver.qdd[0]
+        qdd = env.solver.qdd[0]
         seen.append(obs[lay.preview[1, 0]] * lay.preview_scale)   # preview 0 m ahead of the 2nd car's front bogie
         now.append(qdd[dof_rear_front])
         seen_r.append(obs[lay.preview[0, 0]] * lay.preview_scale)  # ... of the first car's own rear bogie

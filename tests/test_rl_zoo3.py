@@ -17,8 +17,8 @@ def test_rl_zoo3_trains_ppo_with_the_yaml(tmp_path):
     cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "ttb_env/TrainTrackBridge-v1",
            "--gym-packages", "ttb_env", "--conf-file", str(ROOT / "agents" / "hyperparams" / "ppo.yml"),
            "-n", "128", "--hyperparams", "n_envs:1", "n_steps:64", "batch_size:32", "n_epochs:1",
-           # render_mode None: make_vec_env's default "rgb_array" would select the exact (rendering) backend
-           "--env-kwargs", "mr:8", "irregularity_components:200", "render_mode:None",
+           # (make_vec_env's default render_mode "rgb_array": the same compiled physics)
+           "--env-kwargs", "mr:8", "irregularity_components:200",
            "--eval-freq", "-1", "--seed", "0", "--log-interval", "-1", "-f", str(tmp_path / "logs")]
     r = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240)
     assert r.returncode == 0, r.stderr[-3000:]

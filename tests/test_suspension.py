@@ -143,7 +143,7 @@ def test_bump_stops_are_reached_and_the_response_converges_under_step_halving(ha
 
 
 def test_bump_stop_force_in_info_is_the_stop_law_at_the_extrapolated_stroke():
-    env = _env(backend="exact", **HARD)
+    env = _env(**HARD)
     env.reset(seed=5)
     hw, t = env.task.hardware, env.task
     s0 = HARD["suspension_hardware"]["free_stroke_secondary"]
@@ -151,7 +151,7 @@ def test_bump_stop_force_in_info_is_the_stop_law_at_the_extrapolated_stroke():
     engaged = 0
     for _ in range(120):
         *_, term, _, info = env.step(_constant(env, -1.0, -1.0))
-        stroke, rate = env.solver.suspension_state()          # (Nv, n_e) after the interval's last step
+        stroke, rate = (x[0] for x in env.solver.suspension_state())  # (Nv, n_e) after the interval's last step
         s_next = (stroke + dt * rate)[:, t.ctrl_idx]
         expect = np.vectorize(bump_force)(s_next, s0, hw.k_bump_secondary, hw.delta_p_secondary)
         np.testing.assert_allclose(info["bump_stop_force"], expect, rtol=1e-9, atol=1e-6)
@@ -170,26 +170,17 @@ def test_bump_stops_limit_the_stroke():
     assert stopped["max_stroke"] < free["max_stroke"]  # and the stops take up the excess
 
 
-@pytest.mark.parametrize("actuator", ["lag", "ideal"])
-def test_bump_stops_agree_between_the_two_physics(actuator):
-    """With the lag, and with ideal actuators whose blocks are re-formed at a command change (the stops' loads
-    must stay in them)."""
-    kw = dict(HARD, actuator=actuator)
-    runs = []
-    for backend in ("compiled", "exact"):
-        env = _env(backend=backend, **kw)
-        env.reset(seed=5)
-        rng = np.random.default_rng(3)
-        obs, infos = [], []
-        for _ in range(60):
-            o, r, term, _, info = env.step(np.clip(rng.normal(-0.7, 0.5, env.action_space.shape), -1, 1))
-            obs.append(o)
-            infos.append(info)
-        runs.append((np.array(obs), infos))
-    (o1, i1), (o2, i2) = runs
-    assert i1[-1]["bump_stop_impacts"] > 0 and i1[-1]["bump_stop_impacts"] == i2[-1]["bump_stop_impacts"]
-    np.testing.assert_allclose(o1, o2, rtol=1e-6, atol=1e-6 * np.abs(o2).max())
-    np.testing.assert_allclose(i1[-1]["bump_stop_force_peak"], i2[-1]["bump_stop_force_peak"], rtol=1e-5)
+def test_bump_stops_agree_with_the_exact_solver():
+    """Ideal actuators, whose blocks are re-formed at a command change (the stops' loads must stay in them), against
+    the exact solver fed the same settings and the same stop law after every step."""
+    from test_vector import EXACT_RTOL, _exact_replay
+
+    env = _env(**dict(HARD, actuator="ideal"))
+    acts = np.clip(np.random.default_rng(3).normal(-0.7, 0.5, (60,) + env.action_space.shape), -1, 1)
+    rec, ref, (q, q_ref), info = _exact_replay(env, 5, acts)
+    assert info["bump_stop_impacts"] > 0 and info["bump_stop_force_peak"] > 1e3
+    assert np.abs(rec - ref).max() <= EXACT_RTOL * np.abs(ref).max()
+    assert np.abs(q - q_ref).max() <= EXACT_RTOL * np.abs(q_ref).max()
 
 
 # --------------------------------------------------------------------------- metrics

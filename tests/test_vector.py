@@ -1,6 +1,6 @@
-"""Batched solver and vector environment: the two physics against each other (batched fast solver vs
-exact ``CMSSolver`` singles, to stated tolerances) and the vector env against ``SyncVectorEnv`` of single
-envs (compiled single envs: bit for bit, the same core; exact single envs: to the stated tolerance)."""
+"""Batched solver and vector environment: the fast physics against the exact one (batched solver and the
+env's episodes vs exact ``CMSSolver`` singles, to stated tolerances) and the vector env against
+``SyncVectorEnv`` of single envs (bit for bit: the same core)."""
 
 import dataclasses
 import os
@@ -20,23 +20,16 @@ from ttb_env.solver.tables import ShapeTable, hermite_weights
 from ttb_env.solver.cms import CMSSolver
 
 DEFAULT = "ttb_env/TrainTrackBridge-v0"
-RTOL = 1e-6  # stated agreement with single envs: 1e-6 of each quantity's magnitude over the run
+EXACT_RTOL = 1e-8  #: the env's compiled physics against the exact solver, relative to a quantity's magnitude
 
 
 @pytest.fixture(scope="module")
 def proto():
-    env = TrainTrackBridgeEnv(backend="exact")
+    env = TrainTrackBridgeEnv()
     env.reset(seed=0)
     p0 = env.profile
     env.reset(seed=1)
     return env, p0, env.profile
-
-
-def _close(a, b, rtol=RTOL, axis=0):
-    """``|a - b| <= rtol * max|a|`` along ``axis`` (each component against its own scale)."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    scale = np.abs(a).max(axis=axis, keepdims=True) if a.ndim else abs(a)
-    return np.all(np.abs(a - b) <= rtol * scale + 1e-300)
 
 
 # --------------------------------------------------------------------------- tabulated shapes
@@ -106,7 +99,7 @@ def test_batched_matches_single_solvers(proto):
 def test_track_solves_agree(n_vehicles):
     """Woodbury (arrow-structured free map) and the direct nB x nB solve give the same steps; "auto"
     picks Woodbury for 8 axles and the direct solve (linear in the axles) for 48."""
-    env = TrainTrackBridgeEnv(backend="exact", n_vehicles=n_vehicles, speed_range=(60.0, 80.0))
+    env = TrainTrackBridgeEnv(n_vehicles=n_vehicles, speed_range=(60.0, 80.0))
     env.reset(seed=2)
     out = {}
     for ts in ("woodbury", "direct", "auto"):
@@ -263,18 +256,13 @@ def test_batched_rejects_bad_input(proto):
 # --------------------------------------------------------------------------- vector env vs single envs
 
 
-def _compare_to_sync(env_id, n_envs, n_steps, seed, backend="exact", **kwargs):
-    """The vector env against ``SyncVectorEnv`` of single envs of ``backend``: compiled single envs run the
-    same core (N = 1), so everything must be bit-identical; exact single envs (analytic shapes,
-    ``CMSSolver``) agree to :data:`RTOL` of each quantity's magnitude."""
-    exact = backend == "exact"
-    ref = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, backend=backend, **kwargs) for _ in range(n_envs)])
+def _compare_to_sync(env_id, n_envs, n_steps, seed, **kwargs):
+    """The vector env against ``SyncVectorEnv`` of single envs: they run the same core (N = 1), so everything
+    must be bit-identical."""
+    ref = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, **kwargs) for _ in range(n_envs)])
     vec = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs) \
         if gym.spec(env_id).vector_entry_point else \
         TrainTrackBridgeVectorEnv(n_envs, **{**gym.spec(env_id).kwargs, **kwargs})
-
-    def same(a, b, rtol=RTOL):
-        return _close(a, b, rtol) if exact else np.array_equal(a, b)
 
     o1, i1 = ref.reset(seed=seed)
     o2, i2 = vec.reset(seed=seed)
@@ -294,8 +282,8 @@ def _compare_to_sync(env_id, n_envs, n_steps, seed, backend="exact", **kwargs):
         infos.append((r1[4], r2[4]))
     obs1, obs2 = np.array(obs1), np.array(obs2)
     assert obs2.dtype == np.float32 and obs2.shape == obs1.shape
-    assert same(obs1.reshape(-1, obs1.shape[-1]), obs2.reshape(-1, obs1.shape[-1]))
-    assert np.array(rew2).dtype == np.array(rew1).dtype and same(np.ravel(rew1), np.ravel(rew2))
+    assert np.array_equal(obs1.reshape(-1, obs1.shape[-1]), obs2.reshape(-1, obs1.shape[-1]))
+    assert np.array(rew2).dtype == np.array(rew1).dtype and np.array_equal(np.ravel(rew1), np.ravel(rew2))
     for a, b in infos:
         assert set(a) == set(b)
         for key in a:
@@ -305,84 +293,80 @@ def _compare_to_sync(env_id, n_envs, n_steps, seed, backend="exact", **kwargs):
                 assert list(a[key]) == list(b[key]), key
             else:
                 assert a[key].dtype == b[key].dtype, key
-                if not exact:  # every value of every step, the end-of-episode ones included
-                    assert np.array_equal(a[key], b[key]), key
+                assert np.array_equal(a[key], b[key]), key  # every value of every step, the final ones included
     for key in ("body_acc_rms", "a_w", "bridge_acc_peak", "min_contact_force", "max_stroke", "reward_acc", "t"):
         a = np.array([x[0][key] for x in infos])
         b = np.array([x[1][key] for x in infos])
-        assert same(a.ravel(), b.ravel()), key
+        assert np.array_equal(a.ravel(), b.ravel()), key
     fin = [(x[0], x[1]) for x in infos if "sperling_wz" in x[0]]
     assert len(fin) == len([x for x in infos if "sperling_wz" in x[1]])
     for a, b in fin:
         m = a["_sperling_wz"]
-        assert same(a["sperling_wz"][m], b["sperling_wz"][m], 1e-5)
-        assert same(a["bridge_acc_peak_en1990"][m], b["bridge_acc_peak_en1990"][m])
+        assert np.array_equal(a["sperling_wz"][m], b["sperling_wz"][m])
+        assert np.array_equal(a["bridge_acc_peak_en1990"][m], b["bridge_acc_peak_en1990"][m])
     ref.close()
     vec.close()
     return n_done
 
 
-@pytest.mark.parametrize("backend", ["compiled", "exact"])
-def test_vector_env_equals_single_envs_default(backend):
+def test_vector_env_equals_single_envs_default():
     # fast trains: short episodes, so the run covers ends of episodes and NEXT_STEP autoresets
-    n_done = _compare_to_sync(DEFAULT, 3, 260, seed=7, backend=backend, speed_range=(80.0, 90.0))
+    n_done = _compare_to_sync(DEFAULT, 3, 260, seed=7, speed_range=(80.0, 90.0))
     assert n_done >= 4
 
 
-@pytest.mark.parametrize("backend", ["compiled", "exact"])
-def test_vector_env_equals_single_envs_paper(backend):
-    n_done = _compare_to_sync("ttb_env/PaperCar-v0", 2, 150, seed=3, backend=backend, speed_range=(170.0, 180.0))
+def test_vector_env_equals_single_envs_paper():
+    n_done = _compare_to_sync("ttb_env/PaperCar-v0", 2, 150, seed=3, speed_range=(170.0, 180.0))
     assert n_done >= 2
 
 
 # --------------------------------------------------------------------------- compiled single env
 
+def _exact_replay(env, seed, actions):
+    """An episode of the compiled ``env`` (ideal actuators) beside the exact solver (``CMSSolver``, analytic
+    shapes) of the same scenario and track, fed the env's settings at every control interval and, with bump
+    stops, their law after every solver step (``bump_force`` at the stroke extrapolated one step, as the
+    transition's ``_bump``); returns the car bodies' centre accelerations [m/s²] of every solver step of the
+    env (its records) and of the exact solver, each (n, Nv), the two final states and the env's last info."""
+    from ttb_env.physics.suspension import bump_force
+
+    assert env.config["actuator"] == "ideal"  # (the settings constant over an interval)
+    t = env.task
+    env.reset(seed=seed)
+    s = CMSSolver(env.scenario, env.profile, env.track_model, t.irr_ramp)
+    stops = np.isfinite(t.bump_s0)
+    s0 = np.where(stops, t.bump_s0, 0.0)
+    law = np.vectorize(bump_force)
+    acc = [s.vehicle_state()[2][:, t.body_z].copy()]
+    for a in actions:
+        *_, term, _, info = env.step(a)
+        s.set_suspension(k=env.solver.k[0].copy(), c=env.solver.c[0].copy())
+        for _ in range(env.n_sub):
+            s.step()
+            acc.append(s.vehicle_state()[2][:, t.body_z].copy())
+            if stops.any():
+                stroke, rate = s.suspension_state()
+                s.set_element_forces(np.where(stops, law(stroke + s.dt * rate, s0, t.bump_k, t.bump_dp), 0.0))
+        if term:
+            break
+    _, rec = env.recorded_body_acceleration()
+    return rec, np.array(acc), (env.solver.q[0].copy(), s.q.copy()), info
+
+
 @pytest.mark.parametrize("env_id,kwargs", [
     (DEFAULT, {"speed_range": (70.0, 90.0)}),
     ("ttb_env/PaperCar-v0", {"speed_range": (150.0, 180.0)}),
-    (DEFAULT, {"stroke_limit": 0.001, "safety_stroke_factor": 0.6, "reward_weighting": "none"}),  # over-stroke ends
-    (DEFAULT, {"irregularity": "fra-1", "irregularity_scale": 30.0, "full_state": True,             # wheels lift off
-               "velocity_estimates": False, "controlled": "all"})])
-def test_compiled_env_equals_exact_env(env_id, kwargs):
-    """backend="compiled" (tabulated shapes, one compiled call per step) = backend="exact" over whole
-    episodes: same terminations and info keys, values within 1e-6 of each quantity's magnitude."""
-    fast, ref = gym.make(env_id, backend="compiled", **kwargs), gym.make(env_id, backend="exact", **kwargs)
-    assert fast.unwrapped.backend == "compiled" and ref.unwrapped.backend == "exact"
-    rng = np.random.default_rng(5)
-    n_ep = 0
-    for ep in range(2):
-        (o1, i1), (o2, i2) = fast.reset(seed=20 + ep), ref.reset(seed=20 + ep)
-        assert set(i1) == set(i2) and _close(o2, o1)
-        obs, rew, infos, done = [(o1, o2)], [], [(i1, i2)], False
-        while not done:
-            a = rng.uniform(-1.2, 1.2, fast.action_space.shape).astype(np.float32)
-            r1, r2 = fast.step(a), ref.step(a)
-            assert r1[2] == r2[2] and r1[3] == r2[3] is False
-            assert type(r1[1]) is float and type(r1[2]) is bool
-            obs.append((r1[0], r2[0]))
-            rew.append((r1[1], r2[1]))
-            infos.append((r1[4], r2[4]))
-            done = r1[2]
-        n_ep += 1
-        o = np.array(obs)
-        assert o.dtype == np.float32 and _close(o[:, 1], o[:, 0])
-        assert _close(np.array(rew)[:, 1], np.array(rew)[:, 0])
-        for a, b in infos:
-            assert set(a) == set(b)
-            for key in b:
-                assert type(a[key]) is type(b[key]), key
-                if isinstance(b[key], (bool, int, str)) or b[key] is None:
-                    assert a[key] == b[key], key
-        for key in infos[-1][1]:
-            if isinstance(infos[-1][1][key], float):
-                assert _close(np.array([x[1][key] for x in infos[1:] if key in x[1]]),
-                              np.array([x[0][key] for x in infos[1:] if key in x[0]])), key
-        t1, a1 = fast.unwrapped.recorded_body_acceleration()
-        t2, a2 = ref.unwrapped.recorded_body_acceleration()
-        assert np.allclose(t1, t2, rtol=0, atol=1e-12) and _close(a2, a1)
-        for key in ("safety_violation", "lift_off", "over_stroke"):
-            assert infos[-1][0][key] == infos[-1][1][key]
-    assert n_ep == 2
+    (DEFAULT, {"irregularity": "fra-1", "irregularity_scale": 10.0, "controlled": "all"})])
+def test_env_under_control_equals_the_exact_solver(env_id, kwargs):
+    """The env's one physics (tabulated shapes, one compiled call per interval) against the exact solver fed
+    the same settings, over a whole episode of random commands: every solver step's body accelerations and the
+    final state to the round-off of the shape tables."""
+    env = gym.make(env_id, **kwargs).unwrapped
+    acts = np.random.default_rng(5).uniform(-1.2, 1.2, (5000,) + env.action_space.shape)
+    rec, ref, (q, q_ref), info = _exact_replay(env, 20, acts)
+    assert "sperling_wz" in info and rec.shape == ref.shape     # the whole episode
+    assert np.abs(rec - ref).max() <= EXACT_RTOL * np.abs(ref).max()
+    assert np.abs(q - q_ref).max() <= EXACT_RTOL * np.abs(q_ref).max()
 
 
 def test_compiled_episode_start_equals_the_solver_reset():
@@ -547,7 +531,7 @@ def test_arena_views_and_rebound_references():
 def test_compiled_env_input_checks_and_pickling():
     import pickle
 
-    env = TrainTrackBridgeEnv(backend="compiled", speed_range=(80.0, 90.0))
+    env = TrainTrackBridgeEnv(speed_range=(80.0, 90.0))
     obs, _ = env.reset(seed=1)
     good = np.zeros(env.action_space.shape, np.float32)
     bad = good.copy()
@@ -560,13 +544,19 @@ def test_compiled_env_input_checks_and_pickling():
         env.step(np.zeros(3))
     o1 = env.step(good)[0]
     clone = pickle.loads(pickle.dumps(env))
-    assert clone.backend == "compiled"
     c0, _ = clone.reset(seed=1)
     assert np.array_equal(c0, obs) and np.array_equal(clone.step(good)[0], o1)
-    with pytest.raises(ValueError, match="backend"):
-        TrainTrackBridgeEnv(backend="gpu")
-    assert TrainTrackBridgeEnv(backend="compiled", render_mode="rgb_array").backend == "compiled"  # (renders too)
-    assert TrainTrackBridgeEnv(render_mode="rgb_array").backend == "exact"   # "auto" renders exactly
+
+
+@pytest.mark.parametrize("value", ["exact", "auto", "gpu", None])
+def test_the_removed_backend_keyword_is_refused_by_name(value):
+    """``backend`` selected a second, exact physics until issue 33: any value but the compiled one names the key,
+    its value and where the exact reference is now, for the single and the vector env."""
+    for make in (TrainTrackBridgeEnv, lambda **kw: TrainTrackBridgeVectorEnv(2, **kw)):
+        with pytest.raises(ValueError, match=rf"backend = {value!r} is invalid: .*'compiled'.*ttb simulate --exact"):
+            make(backend=value)
+    env = TrainTrackBridgeEnv(backend="compiled", render_mode="rgb_array")  # (accepted: the one physics)
+    assert env.solver is None and env.render_mode == "rgb_array" and "backend" not in env.config
 
 
 def test_parallel_vector_env_equals_serial():
@@ -595,7 +585,7 @@ def test_core_follows_rebound_arrays_and_copies():
 
     kw = dict(speed_range=(60.0, 70.0), irregularity="none")
     vec = TrainTrackBridgeVectorEnv(2, **kw)
-    ref = gym.vector.SyncVectorEnv([lambda: gym.make(DEFAULT, backend="compiled", **kw) for _ in range(2)])
+    ref = gym.vector.SyncVectorEnv([lambda: gym.make(DEFAULT, **kw) for _ in range(2)])
     rng = np.random.default_rng(1)
     acts = rng.uniform(-1, 1, (220, 2) + vec.single_action_space.shape).astype(np.float32)
 
@@ -674,7 +664,7 @@ def test_solver_scratch_is_carved_into_disjoint_views():
 
 def test_vector_env_seeding_and_reset_mask():
     vec = TrainTrackBridgeVectorEnv(3, speed_range=(60.0, 90.0))
-    single = TrainTrackBridgeEnv(backend="exact", speed_range=(60.0, 90.0))
+    single = TrainTrackBridgeEnv(speed_range=(60.0, 90.0))
     o, info = vec.reset(seed=11)
     for i in range(3):
         so, sinfo = single.reset(seed=11 + i)

@@ -58,7 +58,7 @@ def render_frame(env_id: str, seed: int = 1) -> np.ndarray:
             env.step(rng.uniform(-1, 1, env.action_space.shape))
         return env.render()
     s = u.solver
-    while s.axle_positions(s.t).max() < target:
+    while s.axle_positions().max() < target:
         _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, env.action_space.shape))
         if term or trunc:
             raise RuntimeError(f"{env_id}: the episode ended before the first axle reached x = {target:g} m")
@@ -74,11 +74,11 @@ def main(argv=None):
                     help="the env id to render (default: %(default)s); a line id is drawn with the train on its "
                          "first viaduct")
     a = ap.parse_args(argv)
-    print(f"{'env id':<34}{'backend':>9}{'obs':>5}{'act':>5}{'steps/s':>10}{'episodes':>10}")
+    print(f"{'env id':<34}{'obs':>5}{'act':>5}{'steps/s':>10}{'episodes':>10}")
     for env_id in a.ids:
         env = gym.make(env_id)
         sps, eps = steps_per_second(env_id, a.steps)
-        print(f"{env_id:<34}{env.unwrapped.backend:>9}{env.observation_space.shape[0]:>5}"
+        print(f"{env_id:<34}{env.observation_space.shape[0]:>5}"
               f"{env.action_space.shape[0]:>5}{sps:>10.0f}{eps:>10}")
     if a.render:
         import matplotlib

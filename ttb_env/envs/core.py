@@ -3,12 +3,11 @@ named groups of :mod:`ttb_env.envs.schema`, stepped by the one transition of
 :mod:`ttb_env.envs.transition`.
 
 :class:`EnvCore` is what the single env (``N = 1``) and the vector env (``N`` and autoreset) wrap; it
-knows nothing of Gymnasium's API.  Two physics feed the same bookkeeping:
-
-* ``physics="fast"``: the :class:`~ttb_env.solver.batched.BatchedCMSSolver` (shapes tabulated, quintic
-  Hermite, ~1e-10 relative), the whole control interval of every env in one compiled call;
-* ``physics="exact"`` (``N = 1``): the :class:`~ttb_env.solver.cms.CMSSolver` (analytic shapes), stepped
-  in Python between the compiled stages; the reference, and what rendering reads.
+knows nothing of Gymnasium's API.  One physics: the :class:`~ttb_env.solver.batched.BatchedCMSSolver`
+(or :class:`~ttb_env.solver.batched_line.BatchedLineSolver`; shapes tabulated, quintic Hermite, ~1e-10
+relative), the whole control interval of every env in one compiled call.  The exact solver
+(:class:`~ttb_env.solver.cms.CMSSolver`, analytic shapes) is the reference of the tests and what rendering
+draws: :meth:`EnvCore.exact_view` hands it the compiled state.
 """
 
 from __future__ import annotations
@@ -51,22 +50,14 @@ class EnvCore:
     ----------
     task : Task
     num_envs : int
-    physics : {"fast", "exact"}
-        The tabulated fast step (any ``num_envs``) or the exact solver (``num_envs = 1``).
     parallel : bool
-        Fast physics: spread the envs over numba's threads in contiguous chunks (same results).
+        Spread the envs over numba's threads in contiguous chunks (same results).
     shape_dx : float
-        Fast physics: node spacing of the tabulated shapes [m].
+        Node spacing of the tabulated shapes [m].
     """
 
-    def __init__(self, task, num_envs: int = 1, physics: str = "fast", parallel: bool = False,
-                 shape_dx: float = 0.1):
-        if physics not in ("fast", "exact"):
-            raise ValueError(f"physics = {physics!r} is invalid: valid values are 'fast', 'exact'")
-        if physics == "exact" and num_envs != 1:
-            raise ValueError(f"num_envs = {num_envs!r} is invalid with physics = 'exact': valid value is 1")
+    def __init__(self, task, num_envs: int = 1, parallel: bool = False, shape_dx: float = 0.1):
         self.task = t = task
-        self.physics = physics
         self.N = N = int(num_envs)
         vm = t.vehicle_model
         self.n_act, self.n_obs = t.action_space.shape[0], t.observation_space.shape[0]
@@ -86,7 +77,7 @@ class EnvCore:
         sos_r = ride_comfort.ride_weighting_sos(t.fs, "Wb") if t.config["reward_weighting"] == "Wb" else \
             np.zeros((1, 6))
         nB = t.track_model.nB
-        self.n_state = n = nB + t.Nv * vm.n_i
+        self.n_state = nB + t.Nv * vm.n_i
         Na = t.Nv * vm.n_a
         n_e, n_v = vm.B.shape
         self.iz = (nB + np.arange(t.Nv) * vm.n_i + t.body_z).astype(np.int64)
@@ -94,7 +85,7 @@ class EnvCore:
         self.rows_b, self._disp_row0, self._disp_stride = t.deck_rows()  # (n_cfg, n_rows, mb): deck rows on q_b
         n_rows = self.rows_b.shape[1]
         n_chunks = 1
-        if parallel and physics == "fast":
+        if parallel:
             n_threads = num_threads()
             n_chunks = min(N, 4 * n_threads) if n_threads > 1 else 1
         self.n_chunks = n_chunks
@@ -121,16 +112,7 @@ class EnvCore:
         vehicle = dict(k0=vm.k0, c0=vm.c0, B=np.ascontiguousarray(vm.B, float), delta_s=vm.delta_s,
                        cout=z((1, N, Na)), xout=z((1, N, 2, Na)), k_cmd=z((N, t.Nv, n_e)), c_cmd=z((N, t.Nv, n_e)),
                        f_el=z((N, t.Nv, n_e)), bs_s0=t.bump_s0, bs_k=t.bump_k, bs_dp=t.bump_dp)
-        self.exact = None
         self._exact_views = {}  # (profile, speed, solver) per env: exact_view's
-        if physics == "exact":
-            sc = t.base_scenario
-            self.A = Arena(("env", "phys"), dict(env, **vehicle, q=z((1, n)), qd=z((1, n)), qdd=z((1, n)), speed=z(1), x0=z(1),
-                                        t_start=z(1), d=np.array(sc.train.axle_distances, float),
-                                        k=np.tile(vm.k0, (1, t.Nv, 1)), c=np.tile(vm.c0, (1, t.Nv, 1)),
-                                        step_index=z(1, np.int64), line_cfg=z(1, np.int64), dt=sc.solver.dt))
-            self.solver = None
-            return
         if t.line is None:
             self.solver = BatchedCMSSolver(t.base_scenario, N, t.track_model, t.irr_ramp, shape_dx=shape_dx)
         else:
@@ -191,7 +173,7 @@ class EnvCore:
                     tp_x0=t.track_grid[0], tp_h=t.track_grid[1])
         return np.array([float(vals[name]) for name in CFG])
 
-    # ---------------------------------------------------------------- packing (fast physics)
+    # ---------------------------------------------------------------- packing
 
     def _fast_groups(self):
         """The phys and fast groups of the batched solver (packing rebinds its arrays to their views)."""
@@ -253,16 +235,13 @@ class EnvCore:
         state = self.__dict__.copy()  # the arena is rebuilt after unpickling or copying
         state.pop("A", None)
         state["_exact_views"] = {}  # (drawing aids, built again on demand)
-        state["_arena_values"] = dict(self.A._views) if self.physics == "exact" else self._env_values()
+        state["_arena_values"] = self._env_values()
         return state
 
     def __setstate__(self, state):
         values = state.pop("_arena_values")
         self.__dict__.update(state)
-        if self.physics == "exact":
-            self.A = Arena(("env", "phys"), values)
-        else:
-            self._pack(values)
+        self._pack(values)
 
     # ---------------------------------------------------------------- resets
 
@@ -290,8 +269,6 @@ class EnvCore:
         self.E.n_tot[idx] = n_tot
         self.episode_token[idx] = snapshot.new_tokens(len(idx))
         self.records_valid[idx] = True
-        if self.physics == "exact":
-            return self._reset_exact(*draws[0])
         profiles = self._profiles(draws)
         for i, p in zip(idx, profiles):
             self.episode_profiles[i] = p
@@ -317,10 +294,7 @@ class EnvCore:
                 i = np.arange(max(0, n[e] - n_old), n[e])
                 new[e, i % n_new] = old[e, i % n_old]
             vals["pv_buf"] = new
-        if self.physics == "exact":
-            self.A = Arena(("env", "phys"), vals)
-        else:
-            self._pack({n: vals[n] for n in _ENV_NAMES})
+        self._pack({n: vals[n] for n in _ENV_NAMES})
 
     def _profiles(self, draws):
         """The episodes' irregularity profiles (None: flat) tabulated on the part of their grid the axles visit;
@@ -353,29 +327,11 @@ class EnvCore:
             return CMSSolver(scenario, profile, t.track_model, t.irr_ramp)
         return LineSolver(scenario, profile, t.irr_ramp, t.track_model, switch_every=t.n_sub)
 
-    def _reset_exact(self, v, irr, irr_seed):
-        t = self.task
-        profile = t.sample_profile(irr, irr_seed, v)
-        if profile is not None:
-            profile.precompute()
-        self.episode_profiles[0] = profile
-        self._survey([0], [(v, irr, irr_seed)], [profile])
-        self.exact = s = self._exact_solver(v, profile)
-        scenario = s.scenario
-        P = self.P
-        P.speed[0], P.x0[0], P.t_start[0] = v, scenario.x0, s.t_start
-        P.k[0], P.c[0] = s.k, s.c
-        self._exact_state()
-        T.exact_start(self.u_now, self.obs, t.vehicle_model.n_i, *self.A.packed)
-
     def exact_view(self, i: int = 0):
         """An exact solver (:class:`~ttb_env.solver.cms.CMSSolver` or :class:`~ttb_env.solver.line.LineSolver`,
         analytic shapes) of env ``i``'s episode holding its current state: the fast physics' ``q, q', q''`` [the
         solver's DOF units], step, configuration of the line, suspension settings and bump-stop forces.  What
-        the renderer draws; built once per episode, nothing of the env's own state is changed.  With the exact
-        physics: the env's own solver."""
-        if self.physics == "exact":
-            return self.exact
+        the renderer draws; built once per episode, nothing of the env's own state is changed."""
         f, prof, v = self.solver, self.episode_profiles[i], float(self.speed[i])
         cache = self._exact_views.get(i)
         if cache is None or cache[0] is not prof or cache[1] != v:
@@ -390,15 +346,6 @@ class EnvCore:
         s.t = s.t_start + s.step_index * s.dt
         s._cache_start = None
         return s
-
-    def _exact_state(self):
-        """The exact solver's state, axle state and contact forces into the phys group."""
-        s, P = self.exact, self.P
-        P.q[0], P.qd[0], P.qdd[0] = s.q, s.qd, s.qdd
-        P.step_index[0] = s.step_index
-        P.line_cfg[0] = self.task.key_index[getattr(s, "_key", None)]
-        P.cout[0, 0] = s.contact_forces()
-        P.xout[0, 0, 0], P.xout[0, 0, 1] = s.axle_state()
 
     # ---------------------------------------------------------------- snapshots
 
@@ -424,8 +371,6 @@ class EnvCore:
     def step(self, actions, active):
         """One control interval of the ``active`` envs (``actions``: float64 (N, n_act), C-contiguous);
         returns the transition's ``out`` (N, len(OUT)) (observations land in :attr:`obs`)."""
-        if self.physics == "exact":
-            return self._step_exact(actions)
         if self.task.line is not None:  # spans entering or leaving the model at the interval's start
             self.solver.switch(active)
         args = self._packed()
@@ -435,31 +380,6 @@ class EnvCore:
             T.interval(active, actions, self.u_now, self.obs, self.solver.irr.active, *args)
         self.solver._rows_cache = None
         return self.A._views["out"]
-
-    def _step_exact(self, actions):
-        s, A, n_i = self.exact, self.A.packed, self.task.vehicle_model.n_i
-        out = self.A.out
-        if self.task.line is not None and s.update_spans():  # (before the new settings, as the fast physics)
-            self._exact_state()
-        bad, clipped, changed = T.exact_actuate(actions, self.u_now, *A)
-        out[0, O.bad_action] = float(bad)
-        if bad:
-            return out
-        if changed:
-            s.set_suspension(k=self.P.k[0].copy(), c=self.P.c[0].copy())
-        safe = True
-        for _ in range(self.task.n_sub):
-            if T.exact_actuator(*A):
-                s.set_suspension(k=self.P.k[0].copy(), c=self.P.c[0].copy())
-            s.step()
-            self._exact_state()
-            if T.exact_sample(n_i, *A):
-                s.set_element_forces(self.P.f_el[0].copy())
-            if not np.all(np.isfinite(s.q)):
-                safe = False
-                break
-        T.exact_finish(safe, clipped, n_i, self.u_now, self.obs, *A)
-        return out
 
     # ---------------------------------------------------------------- metrics
 
@@ -530,6 +450,5 @@ class EnvCore:
         since its reset."""
         E = self.E
         n = int(min(E.rec_i[i], E.n_tot[i]))
-        t_start = self.P.t_start[i] if self.physics == "exact" else self.solver.t_start[i]
-        return t_start + self.task.base_scenario.solver.dt * np.arange(n), E.rec_az[i, :n].copy()
+        return self.solver.t_start[i] + self.task.base_scenario.solver.dt * np.arange(n), E.rec_az[i, :n].copy()
 

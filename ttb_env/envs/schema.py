@@ -12,9 +12,9 @@ group    what                                                               owne
          ``sinfo``), configuration, its scratch, the reward's own filter
          (``Wb``), wheel loads, bump-stop contacts, the episode's track
          survey (``tp_tab``: the track preview's table)
-``PHYS`` what the bookkeeping reads from the physics and the actuation      the solver (fast
-         writes: state ``q, q', q''``, time, axle state and contact forces, physics) or the
-         suspension settings ``k, c``, their targets, the bump-stop forces  core (exact)
+``PHYS`` what the bookkeeping reads from the physics and the actuation      the batched solver
+         writes: state ``q, q', q''``, time, axle state and contact forces,  (the vehicle's
+         suspension settings ``k, c``, their targets, the bump-stop forces  fields: the core)
          ``f_el`` and the vehicle's element geometry and stops
 ``FAST`` the tabulated fast step's own data (shape tables, track maps,      the batched solver
          vehicle blocks, irregularity splines, initial-state maps; on a
@@ -91,7 +91,7 @@ RECORD_FIELDS = ("rec_az", "rec_deck")
 
 
 GROUPS = {"env": (ENV_F, ENV_I, ENV_S), "phys": (PHYS_F, PHYS_I, PHYS_S), "fast": (FAST_F, FAST_I, FAST_S)}
-#: the groups in their order in an arena (the exact physics packs the first two only)
+#: the groups in their order in an arena
 ORDER = ("env", "phys", "fast")
 
 

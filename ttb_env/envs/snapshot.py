@@ -87,11 +87,8 @@ def _block(axis, n_envs, shape, i):
 
 
 def get_state(core, i: int = 0, records: bool = True, python: dict | None = None) -> EnvState:
-    """The state of env ``i`` of ``core`` (fast physics), with its records unless ``records=False``;
+    """The state of env ``i`` of ``core``, with its records unless ``records=False``;
     ``python``: the wrapper's own values (the generator's state, the end flag)."""
-    if core.physics != "fast":
-        raise ValueError(f"physics = {core.physics!r} is invalid for a snapshot: valid value is 'fast' "
-                         f"(backend='compiled')")
     core._packed()  # (the views of the current arrays)
     V, N = core.A._views, core.N
     tables = core._episode_tables[i]

@@ -36,7 +36,8 @@ class Task:
     Parameters
     ----------
     **kwargs
-        Keys of :func:`~ttb_env.envs.config.default_config` (units there); unknown keys raise.
+        Keys of :func:`~ttb_env.envs.config.default_config` (units there); unknown keys raise (``backend``, an
+        env keyword until issue 33, takes its one value ``"compiled"`` only).
 
     Attributes
     ----------
@@ -79,6 +80,11 @@ class Task:
     """
 
     def __init__(self, **kwargs):
+        backend = kwargs.pop("backend", "compiled")  # (an env keyword until issue 33: the exact physics is gone)
+        if backend != "compiled":
+            raise ValueError(f"backend = {backend!r} is invalid: the envs step only the compiled physics (valid value: "
+                             f"'compiled', or leave it out); the exact reference is `ttb simulate --exact`, "
+                             f"simulate(..., physics='exact') or CMSSolver")
         cfg = default_config()
         unknown = set(kwargs) - set(cfg)
         if unknown:

@@ -17,10 +17,8 @@ Every stage is a function of env ``e`` over the named groups of :mod:`ttb_env.en
   the observation (:func:`_observe`; the preview :func:`_observe_preview`, the surveyed track ahead
   :func:`_observe_track`).
 
-Two physics feed this one bookkeeping: the tabulated fast step (:func:`interval`: every stage and the
-solver steps in one compiled call, a loop over the envs, serial or on numba's threads), and the exact
-:class:`~ttb_env.solver.cms.CMSSolver`, which Python steps between the compiled stages
-(:func:`exact_actuate`, :func:`exact_sample`, :func:`exact_finish`, :func:`exact_start`).
+One physics feeds it: the tabulated fast step (:func:`interval`: every stage and the solver steps in one
+compiled call, a loop over the envs, serial or on numba's threads; :func:`interval_start` at a reset).
 """
 
 from __future__ import annotations
@@ -803,57 +801,3 @@ def interval_parallel(n_chunks, active, act, u_now, obs, irract, F, LF, I, LI, S
     for ch in _prange(n_chunks):
         _interval_range(ch * N // n_chunks, (ch + 1) * N // n_chunks, active, act, False, u_now, obs, irract,
                         A, ch)
-
-
-# --------------------------------------------------------------------------- the exact physics' stages
-# (env 0 of N = 1; Python steps the CMSSolver between them and writes its state into the phys group)
-
-
-@_jit()
-def exact_start(u_now, obs, n_i, F, LF, I, LI, S):
-    """The start of the episode: env state zeroed, the first sample's bookkeeping and the observation
-    (the phys group holds the solver's initial state, axle state and contact forces)."""
-    A = (F, LF, I, LI, S)
-    sig, wsig, ms, stroke, rate, vv, vd, ua = _env_scratch(A, 0, u_now.shape[1])
-    _zero(0, u_now, A)
-    _sample(0, A, sig, wsig, ms)
-    _strokes(0, A, n_i, stroke, rate, vv, vd)
-    _observe(0, u_now, obs, A, stroke, rate)
-    _report(0, A)
-
-
-@_jit()
-def exact_actuate(act, u_now, F, LF, I, LI, S):
-    """The commands ``act`` (1, n_act) -> settings ``k, c`` of the phys group; the interval's sums reset.
-    Returns ``(bad, clipped, changed)`` as :func:`_actuate`."""
-    A = (F, LF, I, LI, S)
-    sig, wsig, ms, stroke, rate, vv, vd, ua = _env_scratch(A, 0, act.shape[1])
-    bad, clipped, changed = _actuate(0, act, u_now, A, ua)
-    for j in range(ms.shape[0]):
-        ms[j] = 0.0
-    return bad, clipped, changed
-
-
-@_jit()
-def exact_actuator(F, LF, I, LI, S):
-    """The actuator dynamics over the next solver step (:func:`_actuator`); returns whether ``k, c`` changed."""
-    A = (F, LF, I, LI, S)
-    return _actuator(0, A)
-
-
-@_jit()
-def exact_sample(n_i, F, LF, I, LI, S):
-    """The bookkeeping after one solver step (the phys group holds its new state) and the bump stops' forces
-    for the next (:func:`_bump`); returns whether those changed."""
-    A = (F, LF, I, LI, S)
-    sig, wsig, ms, stroke, rate, vv, vd, ua = _env_scratch(A, 0, 0)
-    _sample(0, A, sig, wsig, ms)
-    return _bump(0, A, n_i, stroke, rate, vv, vd)
-
-
-@_jit()
-def exact_finish(safe, clipped, n_i, u_now, obs, F, LF, I, LI, S):
-    """End of the control interval (:func:`_finish`)."""
-    A = (F, LF, I, LI, S)
-    sig, wsig, ms, stroke, rate, vv, vd, ua = _env_scratch(A, 0, u_now.shape[1])
-    _finish(0, safe, clipped, ua, n_i, u_now, obs, A, ms, stroke, rate, vv, vd)

@@ -150,28 +150,21 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
     parameters, solver settings, irregularity, control interval and bounds, reward
     weights.  ``render_mode="rgb_array"`` draws the deformed track and bridge and the train.
 
-    ``backend`` (not a configuration key: it changes speed, not the model):
-
-    | backend | physics | step cost (default id) |
-    |---|---|---|
-    | ``"compiled"`` | :class:`~ttb_env.solver.batched.BatchedCMSSolver`: shapes tabulated (quintic Hermite, ~1e-10 relative); the whole control interval in one compiled call | ~0.05 ms |
-    | ``"exact"`` | :class:`~ttb_env.solver.cms.CMSSolver` (analytic shapes), stepped between the compiled stages of the same transition; for reading ``env.solver`` as a ``CMSSolver`` | ~1 ms |
-    | ``"auto"`` (default) | ``"compiled"`` unless ``render_mode`` is set, else ``"exact"`` | |
-
-    Both backends render: with ``"compiled"``, each frame is drawn from an exact solver of the episode that
-    is handed the compiled step's state (:meth:`~ttb_env.envs.core.EnvCore.exact_view`), so a rendered run
-    is the same run as an unrendered one (``backend="compiled"`` with ``render_mode``, e.g. to record a
-    trained agent on the dynamics it was trained on).
-
-    Both run the one transition of :mod:`ttb_env.envs.transition` (:class:`~ttb_env.envs.core.EnvCore`)
-    and differ only by the approximation of the shapes: the same episodes to ~1e-9 relative.
-    With ``"compiled"``, ``env.solver`` is the underlying one-env
-    :class:`~ttb_env.solver.batched.BatchedCMSSolver` and a non-finite state ends the episode
-    as a safety violation (the exact solver raises ``FloatingPointError``).
+    One physics: the transition of :mod:`ttb_env.envs.transition` (:class:`~ttb_env.envs.core.EnvCore`)
+    steps the :class:`~ttb_env.solver.batched.BatchedCMSSolver` (shapes tabulated, quintic Hermite, ~1e-10
+    relative to the analytic ones), the whole control interval in one compiled call; ``env.solver`` is that
+    one-env solver, and a non-finite state ends the episode as a safety violation.  A rendered run is the
+    same run as an unrendered one: each frame is drawn from an exact solver of the episode that is handed
+    the compiled step's state (:meth:`~ttb_env.envs.core.EnvCore.exact_view`).  The exact solver
+    (:class:`~ttb_env.solver.cms.CMSSolver`, analytic shapes) is the reference: ``ttb simulate --exact``,
+    ``simulate(..., physics="exact")``; an env episode equals it to the round-off of the shape tables
+    (``tests/test_vector.py``).  ``backend`` is no longer a keyword (it selected a second, exact stepping
+    loop until issue 33): ``backend="compiled"`` is accepted, any other value raises ``ValueError``.
 
     ## Version History
-    * v0: initial release; ``backend`` added (same dynamics, compiled by default); the transition written once
-      for both backends (same trajectories to 1e-12, ``tests/test_trajectories.py``); new ``info`` keys
+    * v0: initial release; ``backend`` added (same dynamics, compiled by default; the exact backend removed
+      by issue 33, the same trajectories); the transition written once for both backends (same trajectories
+      to 1e-12, ``tests/test_trajectories.py``); new ``info`` keys
       (``suspension_k/c``, ``wheel_unloading``, bump-stop counts, ``nmv_z``, ``cc_z_max``) with the same dynamics.
     * v1: suspensions as built: ``actuator="lag"`` (the actual settings observed) and ``bump_stops=True``;
       ``ttb_env/Line-v1`` was the default id for training and benchmarks until v2.
@@ -188,10 +181,8 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
     #: (``gymnasium.make(..., render_mode="human")`` shows the rgb_array frames in gymnasium's pygame viewer)
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}
 
-    BACKENDS = ("auto", "compiled", "exact")
-
-    def __init__(self, render_mode: str | None = None, backend: str = "auto", **kwargs):
-        EzPickle.__init__(self, render_mode=render_mode, backend=backend, **kwargs)
+    def __init__(self, render_mode: str | None = None, **kwargs):
+        EzPickle.__init__(self, render_mode=render_mode, **kwargs)
         self.task = task = Task(**kwargs)
         for name in TASK_ATTRS:
             setattr(self, name, getattr(task, name))
@@ -199,12 +190,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode = {render_mode!r} is invalid: valid values are None, 'rgb_array'")
         self.render_mode = render_mode
-        if backend not in self.BACKENDS:
-            raise ValueError(f"backend = {backend!r} is invalid: valid values are {list(self.BACKENDS)}")
-        if backend == "auto":
-            backend = "compiled" if render_mode is None else "exact"
-        self.backend = backend
-        self._core = EnvCore(task, 1, physics="fast" if backend == "compiled" else "exact")
+        self._core = EnvCore(task, 1)
         self._active = np.ones(1, bool)
         self._act_shape = self.action_space.shape
         self._arena = None  # the core's arena that _rows views (a new one where the core packs again)
@@ -223,7 +209,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
         self.episode_irregularity, self.episode_irregularity_seed = irr, irr_seed
         core = self._core
         core.reset(np.array([0]), [draw])
-        self.solver = core.solver if core.physics == "fast" else core.exact
+        self.solver = core.solver
         self._done = False
         self.speed = v
         self._scenario = None  # (built on first use: ~40 us per reset otherwise)
@@ -273,8 +259,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
     def get_state(self, records: bool = True):
         """An opaque, picklable snapshot of the env (:mod:`ttb_env.envs.snapshot`): its physics, actuators,
         filters, metrics, observation, generator and, unless ``records=False`` (planning: cheaper; the episode's
-        Sperling, N_MV, Cc and EN 1990 values are then NaN at its end), the records of the episode so far.
-        ``backend="compiled"`` only."""
+        Sperling, N_MV, Cc and EN 1990 values are then NaN at its end), the records of the episode so far."""
         if self.solver is None:
             raise RuntimeError("call reset() before get_state()")
         return self._core.get_state(0, records, python=dict(

@@ -2,7 +2,7 @@
 
 :class:`TrainTrackBridgeVectorEnv` runs ``num_envs`` copies of
 :class:`~ttb_env.envs.ttb.TrainTrackBridgeEnv` on one :class:`~ttb_env.envs.core.EnvCore` (the
-single env's transition over ``N`` envs, fast physics): same observations, actions, rewards,
+single env's transition over ``N`` envs): same observations, actions, rewards,
 ``info`` (as a dict of arrays with ``_key`` masks, gymnasium's vector convention), episode logic
 and seeding as ``gymnasium.vector.SyncVectorEnv`` over single envs (bit for bit: tested):
 
@@ -71,7 +71,7 @@ class TrainTrackBridgeVectorEnv(gym.vector.VectorEnv):
         self.spec = None
         self.n_sub, self.Nv, self.n_ctrl, self.ctrl_idx = task.n_sub, task.Nv, task.n_ctrl, task.ctrl_idx
         self.observation_layout = task.observation_layout
-        self.core = EnvCore(task, N, physics="fast", parallel=parallel, shape_dx=shape_dx)
+        self.core = EnvCore(task, N, parallel=parallel, shape_dx=shape_dx)
         self.solver = self.core.solver
         self._np_randoms = [None] * N
         self._np_random_seeds = [None] * N

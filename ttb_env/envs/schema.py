@@ -122,7 +122,9 @@ class Arena:
     (``arena.q``: the view); :meth:`valid` says whether every reference still is its view (a reset
     may rebind one, e.g. grow a table; then pack again).  ``packed`` is what compiled code takes:
     ``(F, LF, I, LI, S)`` with ``LF[k] = (offset, shape...)`` of float field ``k`` (numbered by the enums
-    above: one arena, five plain arrays, so that a compiled call dispatches on arrays only).
+    above: one arena, five plain arrays, so that a compiled call dispatches on arrays only).  Every field lies
+    inside its buffer by construction: the compiled views of the fields (:mod:`ttb_env.solver.dense`) do not
+    check it again.
     """
 
     def __init__(self, groups, values: dict):

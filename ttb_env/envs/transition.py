@@ -30,7 +30,7 @@ import numpy as np
 from ..jit import jit as _jit
 from ..jit import prange as _prange
 from ..physics.suspension import bump_force, lag_step
-from ..solver.dense import _cut, _cut2, _view1, _view2, _view3, _view4
+from ..solver.dense import _check_room, _cut, _cut2, _view1, _view2, _view3, _view4
 from ..solver.line_kernels import _nb_line_env_step, _nb_line_rows
 from ..solver.step_kernels import _nb_blocks, _nb_env_step, _nb_loads, _nb_rows, _nb_workspace_at, _nb_workspace_size
 from .observation import to_command, to_multiple
@@ -685,7 +685,7 @@ def _start_state(e, A, work, groups):
 def _blocks(e, A, veh, fsc, isc, o, oi):
     """The vehicle blocks ``veh`` of env ``e`` from its settings ``k, c`` and its loads with the bump-stop forces
     ``f_el`` (``BatchedCMSSolver._build_train_blocks``'s formulas); scratch carved from ``fsc``, ``isc`` at
-    offsets ``o``, ``oi``."""
+    offsets ``o``, ``oi`` (their room checked by the caller: :func:`fast_scratch_size`)."""
     a = _v1(A, FF.a)
     B = _v2(A, PF.B)
     n_v = B.shape[1]
@@ -707,6 +707,7 @@ def _env_scratch(A, ch, n_act):
     Nv = _i1(A, EI.iz).shape[0]
     n_e, n_v = _v2(A, PF.B).shape
     esc = _v2(A, EF.scratch)[ch]
+    _check_room(esc, env_scratch_size(Nv, n_e, n_v, n_act))
     sig, o = _cut(esc, 0, 2 * Nv)
     wsig, o = _cut(esc, o, 2 * Nv)
     ms, o = _cut(esc, o, 2 * Nv)
@@ -737,6 +738,9 @@ def _interval_range(e_lo, e_hi, active, act, start, u_now, obs, irract, A, ch):
     Na = const[0].shape[0]
     # scratch: views of this chunk's rows (a call allocates nothing)
     fsc, isc = _v2(A, FF.fscratch)[ch], _i2(A, FI.iscratch)[ch]
+    nf_all, ni_all = fast_scratch_size(Na, nB, n, ni, Nv, _v2(A, PF.B).shape[1])
+    _check_room(fsc, nf_all)  # (the solver step's scratch, then the vehicle blocks': _blocks carves unchecked)
+    _check_room(isc, ni_all)
     work = _nb_workspace_at(fsc, isc, Na, nB, n, ni, Nv)
     fo, fi = _nb_workspace_size(Na, nB, n, ni, Nv)
     sig, wsig, ms, stroke, rate, vv, vd, ua = _env_scratch(A, ch, act.shape[1])

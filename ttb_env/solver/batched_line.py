@@ -178,7 +178,7 @@ class BatchedLineSolver(BatchedCMSSolver):
         :mod:`~ttb_env.solver.line_kernels`): ``cmb`` (n_cfg,) its modes in the model (``mb`` per span),
         ``cmap`` (n_cfg, mbt) their full columns, increasing, ``ccol`` (n_cfg, max spans) each span's first
         compact column, and ``ARc, BBc, EZc`` (the shapes of ``AR, BB, EZ``): the arrow blocks on those columns,
-        ``(3, cmb, mr)``, ``(3, cmb, cmb)`` and ``(cmb, mr)`` in the leading corner of each configuration's row.
+        ``(3, cmb, mr)``, ``(3, cmb, cmb)`` and ``(cmb, mr)`` packed at the start of each configuration's row.
         The slots outside a configuration are decoupled from it (their blocks' off-diagonal parts zero)."""
         n_cfg, mbt, mr = self.AR.shape[0], self.AR.shape[2], self.AR.shape[3]
         n_sp = max(1, int((self.cj1 - self.cj0).max(initial=0)))
@@ -193,9 +193,9 @@ class BatchedLineSolver(BatchedCMSSolver):
             self.cmb[c], self.cmap[c, :m] = m, cols
             for i, j in enumerate(spans):
                 self.ccol[c, i] = int(np.searchsorted(cols, self.scol[j]))
-            self.ARc[c, :, :m] = self.AR[c][:, cols, :]
-            self.BBc[c, :, :m, :m] = self.BB[c][:, cols][:, :, cols]
-            self.EZc[c, :m] = self.EZ[c][cols]
+            self.ARc[c].reshape(-1)[:3 * m * mr] = self.AR[c][:, cols, :].reshape(-1)
+            self.BBc[c].reshape(-1)[:3 * m * m] = self.BB[c][:, cols][:, :, cols].reshape(-1)
+            self.EZc[c].reshape(-1)[:m * mr] = self.EZ[c][cols].reshape(-1)
 
     def _edges(self):
         return np.array(self.window)

@@ -68,27 +68,28 @@ def _nb_gauss_solve(A, b, n, perm, tmp):
 
 # Views of a flat (1-D) buffer ``buf`` from offset ``o``: ``buf[o:o + size]``, given C-order strides by ``as_strided``
 # for 2-D .. 4-D rather than by ``reshape`` (numba's ``reshape`` calls a C helper, costly in the short stages of the
-# transition).  Each view is an ordinary array that holds a reference to ``buf``; one that would pass the end of
-# ``buf`` is refused.
+# transition).  Each view is an ordinary array that holds a reference to ``buf``.  A view does not check that it lies
+# in ``buf``: a check that can raise, made at every view, keeps numba from pruning the views' reference counts, and
+# the stages make thousands of views per control interval.  Whoever lays a buffer out checks it once instead: the
+# arena by construction (:class:`~ttb_env.envs.schema.Arena`), every carving of scratch at its start
+# (:func:`_check_room`).
 
 @jit(inline="always")
-def _check_view(buf, o, size):
-    """Refuses a view of ``size`` entries from offset ``o`` that does not lie in ``buf``."""
-    if o < 0 or size < 0 or o + size > buf.shape[0]:
-        raise ValueError("a view past the end of its buffer (scratch or arena too small)")
+def _check_room(buf, n):
+    """Refuses a scratch buffer ``buf`` of fewer than ``n`` entries (before views of ``n`` entries are carved)."""
+    if buf.shape[0] < n:
+        raise ValueError("scratch buffer too small for the arrays carved from it")
 
 
 @jit(inline="always")
 def _view1(buf, o, m):
     """``buf[o:o + m]``."""
-    _check_view(buf, o, m)
     return buf[o:o + m]
 
 
 @jit(inline="always")
 def _view2(buf, o, m1, m2):
     """``buf[o:o + m1 m2]`` as an (m1, m2) C-ordered array."""
-    _check_view(buf, o, m1 * m2)
     s = buf.itemsize
     return np.lib.stride_tricks.as_strided(buf[o:o + m1 * m2], (m1, m2), (m2 * s, s))
 
@@ -96,7 +97,6 @@ def _view2(buf, o, m1, m2):
 @jit(inline="always")
 def _view3(buf, o, m1, m2, m3):
     """``buf[o:o + m1 m2 m3]`` as an (m1, m2, m3) C-ordered array."""
-    _check_view(buf, o, m1 * m2 * m3)
     s = buf.itemsize
     return np.lib.stride_tricks.as_strided(buf[o:o + m1 * m2 * m3], (m1, m2, m3), (m2 * m3 * s, m3 * s, s))
 
@@ -104,15 +104,28 @@ def _view3(buf, o, m1, m2, m3):
 @jit(inline="always")
 def _view4(buf, o, m1, m2, m3, m4):
     """``buf[o:o + m1 m2 m3 m4]`` as an (m1, m2, m3, m4) C-ordered array."""
-    _check_view(buf, o, m1 * m2 * m3 * m4)
     s = buf.itemsize
     return np.lib.stride_tricks.as_strided(buf[o:o + m1 * m2 * m3 * m4], (m1, m2, m3, m4),
                                            (m2 * m3 * m4 * s, m3 * m4 * s, m4 * s, s))
 
 
 @jit(inline="always")
+def _lead2(a, m1, m2):
+    """The first ``m1 m2`` entries of the C-contiguous array ``a`` (in memory order) as an (m1, m2) array."""
+    s = a.itemsize
+    return np.lib.stride_tricks.as_strided(a, (m1, m2), (m2 * s, s))
+
+
+@jit(inline="always")
+def _lead3(a, m1, m2, m3):
+    """The first ``m1 m2 m3`` entries of the C-contiguous array ``a`` (in memory order) as an (m1, m2, m3) array."""
+    s = a.itemsize
+    return np.lib.stride_tricks.as_strided(a, (m1, m2, m3), (m2 * m3 * s, m3 * s, s))
+
+
+@jit(inline="always")
 def _cut(buf, o, m):
-    """``buf[o:o + m]`` and the next offset (scratch carved from one buffer)."""
+    """``buf[o:o + m]`` and the next offset (scratch carved from one buffer, its room checked by the caller)."""
     return _view1(buf, o, m), o + m
 
 

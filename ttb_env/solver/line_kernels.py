@@ -34,7 +34,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..jit import jit, prange
-from .dense import _cut2
+from .dense import _cut2, _lead2, _lead3
 from .step_kernels import _nb_env_solve, _nb_hermite_at, _nb_irr_axle, _nb_ramp, _nb_workspace_at, _nb_workspace_size
 
 
@@ -143,9 +143,10 @@ def _nb_line_rows_c(e, k, state, const, line, tracks, irr, work):
 @jit(inline="always")
 def _compact_blocks(AR, BB, EZ, c, mbc):
     """The arrow blocks of configuration ``c`` on its ``mbc`` modes in the model: ``(3, mbc, mr)``,
-    ``(3, mbc, mbc)``, ``(mbc, mr)`` corners of ``AR[c]``, ``BB[c]``, ``EZ[c]``
-    (:meth:`~ttb_env.solver.batched_line.BatchedLineSolver.compact_blocks`)."""
-    return AR[c, :, :mbc, :], BB[c, :, :mbc, :mbc], EZ[c, :mbc, :]
+    ``(3, mbc, mbc)``, ``(mbc, mr)`` C-contiguous views of the start of the rows ``AR[c]``, ``BB[c]``, ``EZ[c]``
+    (:meth:`~ttb_env.solver.batched_line.BatchedLineSolver.compact_blocks` packs them there)."""
+    mr = AR.shape[3]
+    return _lead3(AR[c], 3, mbc, mr), _lead3(BB[c], 3, mbc, mbc), _lead2(EZ[c], mbc, mr)
 
 
 @jit(inline="always")
@@ -172,13 +173,13 @@ def _nb_line_rows(e, k, state, const, line, tracks, irr, work):
     nc = mbc + mr
     mbt = nB - mr
     full = (work[0], work[1], work[2], work[3])
-    comp = (work[0][:, :nc], work[1][:, :nc], work[2][:, :nc], work[3][:, :nc])
+    comp = (_lead2(work[0], Na, nc), _lead2(work[1], Na, nc), _lead2(work[2], Na, nc), _lead2(work[3], Na, nc))
     _nb_line_rows_c(e, k, state, const, line, tracks, irr, comp + work[4:])
-    for p in range(4):  # (in place, from the end of each row: every full column lies at or after its compact one)
-        F = full[p]
-        for ax in range(Na):
+    for p in range(4):  # (in place, from the end: every full position lies at or after its compact one)
+        F, Cm = full[p], comp[p]
+        for ax in range(Na - 1, -1, -1):
             for jj in range(nc - 1, -1, -1):
-                F[ax, _full_col(cmap, c, jj, mbc, nc, mbt, nB)] = F[ax, jj]
+                F[ax, _full_col(cmap, c, jj, mbc, nc, mbt, nB)] = Cm[ax, jj]
             for f in range(mbt):
                 on = False
                 for jj in range(mbc):

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..jit import jit, prange
-from .dense import _cut, _cut2, _nb_gauss_solve, _nb_inv_at
+from .dense import _check_room, _cut, _cut2, _nb_gauss_solve, _nb_inv_at
 
 
 @jit()
@@ -24,11 +24,14 @@ def _nb_workspace_size(Na, nB, n, ni, Nv):
     return nf + 3 * n, Na + max(Na, nB)
 
 
-@jit()
+@jit(inline="always")
 def _nb_workspace_at(buf, ibuf, Na, nB, n, ni, Nv):
     """Scratch arrays of :func:`_nb_env_step` as views of ``buf`` (float64) and ``ibuf`` (int64), of at
     least :func:`_nb_workspace_size` entries (the compiled interval keeps them in its packed arena, so
-    that a call allocates nothing); every cut refuses to pass the end of its buffer."""
+    that a call allocates nothing; smaller buffers are refused)."""
+    nf, nint = _nb_workspace_size(Na, nB, n, ni, Nv)
+    _check_room(buf, nf)
+    _check_room(ibuf, nint)
     o = 0
     G, o = _cut2(buf, o, Na, nB)
     Gd, o = _cut2(buf, o, Na, nB)
@@ -351,16 +354,16 @@ def _nb_env_solve(e, es, s, work, state, const, track, veh, outs):
             for j in range(nB):
                 y0[j] += Z[ax, j] * zt
         # Woodbury capacitance system (I + W Z^T) s = W y0 (Na x Na), Gaussian elimination with partial pivoting
-        for aa in range(Na):
+        for aa in range(Na):  # (row aa of W Z^T accumulated over j: every sum in the order j = 0, 1, ...)
             for bb in range(Na):
-                c = 0.0
-                for j in range(nB):
-                    c += W[aa, j] * Z[bb, j]
-                small[aa, bb] = c
-            small[aa, aa] += 1.0
+                small[aa, bb] = 0.0
             c = 0.0
             for j in range(nB):
-                c += W[aa, j] * y0[j]
+                wj = W[aa, j]
+                for bb in range(Na):
+                    small[aa, bb] += wj * Z[bb, j]
+                c += wj * y0[j]
+            small[aa, aa] += 1.0
             rhs[aa] = c
         _nb_gauss_solve(small, rhs, Na, perm, tmp)
         for j in range(nB):

@@ -370,9 +370,10 @@ def test_env_under_control_equals_the_exact_solver(env_id, kwargs):
 
 
 def test_compiled_episode_start_equals_the_solver_reset():
-    """The compiled start of an episode (``transition.interval_start`` after ``BatchedCMSSolver.reset(defer=True)``:
-    initial state by the linear maps and vehicle blocks of the base suspension, env state zeroed, axle state
-    and contact forces, first sample of the filter, records and peaks, observation) leaves the state a
+    """The compiled start of an episode (``transition.span_interval(start=True)`` after
+    ``BatchedCMSSolver.reset(defer=True)``: initial state by the linear maps and vehicle blocks of the base
+    suspension, env state zeroed, axle state and contact forces, first sample of the filter, records and peaks,
+    observation) leaves the state a
     solver reset without defer leaves (by the maps in numpy, and by the dense assembly and solves), and the
     first sample's bookkeeping computed from it independently; for all sub-envs and for a partial reset
     after stepping."""

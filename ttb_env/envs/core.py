@@ -192,14 +192,14 @@ class EnvCore:
                          l0=0.0, lb=0.0, hL=1.0, hB=1.0, nL=1, nBr=1, direct=False, arrow=True,
                          rk=s.rk, ramp_=s.ramp_, sxs=s.sxs, Dpsi=s.Dpsi, px=s.px, ph=s.ph, pseg=s.pseg, LAR=s.ARc,
                          LBB=s.BBc, LRR=s.RR, LEZ=s.EZc, rsin=s.rsin, stype=s.stype, scol=s.scol, cj0=s.cj0,
-                         cj1=s.cj1, cmb=s.cmb, cmap=s.cmap, ccol=s.ccol, P=s.model.phi_r.P, is_line=1)
+                         cj1=s.cj1, cmb=s.cmb, cmap=s.cmap, ccol=s.ccol, P=s.model.phi_r.P)
         else:
             tab = s.table
             kinds = dict(D=tab.D, Zn=s.Z_nodes, tx=tab.x, th=tab.h, T_M=s.T_M, T_C=s.T_C, TR=s.TR, AR=s.AR, BB=s.BB,
                          RR=s.RR, l0=tab.tb.l0, lb=tab.tb.lb, hL=tab.hL, hB=tab.hB, nL=tab.nL, nBr=tab.nBr,
                          direct=s.direct, arrow=s.arrow, rk=one, ramp_=one, sxs=one, Dpsi=four, px=two, ph=two,
                          pseg=two, LAR=four, LBB=four, LRR=three, LEZ=three, rsin=i1, stype=i1, scol=i1, cj0=i1,
-                         cj1=i1, cmb=i1, cmap=i2, ccol=i2, P=1.0, is_line=0)
+                         cj1=i1, cmb=i1, cmap=i2, ccol=i2, P=1.0)
         fast = dict(a=np.array(s._a), Mi=s.vehicle.M_i, m_a=s.m_a, f0=s.vehicle.loads(s.vehicle.k0),
                     dummy3=self._dummy3, dummy2=two, fscratch=np.zeros((self.n_chunks, nf)),
                     iscratch=np.zeros((self.n_chunks, ni), np.int64),
@@ -279,7 +279,7 @@ class EnvCore:
         self._checked = False  # the reset may rebind arrays: check the packed arguments again
         mask = np.zeros(self.N, bool)
         mask[idx] = True
-        T.interval_start(mask, self._act0, self.u_now, self.obs, self.solver.irr.active, *self._packed())
+        self._drivers()[0](True, mask, self._act0, self.u_now, self.obs, self.solver.irr.active, *self._packed())
 
     def _grow_records(self, need, need_preview=0):
         vals = {n: getattr(self.A, n) for n in self.A._views}
@@ -368,16 +368,24 @@ class EnvCore:
 
     # ---------------------------------------------------------------- steps
 
+    def _drivers(self):
+        """The compiled interval of the task's model, serial and on threads (:mod:`~ttb_env.envs.transition`:
+        ``span_interval`` or ``line_interval``): each compiles its own model's step only."""
+        if self.task.line is None:
+            return T.span_interval, T.span_interval_parallel
+        return T.line_interval, T.line_interval_parallel
+
     def step(self, actions, active):
         """One control interval of the ``active`` envs (``actions``: float64 (N, n_act), C-contiguous);
         returns the transition's ``out`` (N, len(OUT)) (observations land in :attr:`obs`)."""
         if self.task.line is not None:  # spans entering or leaving the model at the interval's start
             self.solver.switch(active)
         args = self._packed()
+        serial, parallel = self._drivers()
         if self.n_chunks > 1:
-            T.interval_parallel(self.n_chunks, active, actions, self.u_now, self.obs, self.solver.irr.active, *args)
+            parallel(self.n_chunks, active, actions, self.u_now, self.obs, self.solver.irr.active, *args)
         else:
-            T.interval(active, actions, self.u_now, self.obs, self.solver.irr.active, *args)
+            serial(False, active, actions, self.u_now, self.obs, self.solver.irr.active, *args)
         self.solver._rows_cache = None
         return self.A._views["out"]
 

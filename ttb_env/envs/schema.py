@@ -52,7 +52,7 @@ FAST_F = ("a", "D", "Zn", "tx", "th", "T_M", "T_C", "TR", "AR", "BB", "RR", "Mi"
           "dummy3", "smm", "smv", "fscratch", "rk", "ramp_", "sxs", "Dpsi", "px", "ph", "pseg", "LAR", "LBB", "LRR",
           "LEZ", "dummy2")
 FAST_I = ("irrn", "pending", "iscratch", "rsin", "stype", "scol", "cj0", "cj1", "cmb", "cmap", "ccol")
-FAST_S = ("ramp", "wlo", "whi", "l0", "lb", "hL", "hB", "nL", "nBr", "direct", "arrow", "P", "is_line")
+FAST_S = ("ramp", "wlo", "whi", "l0", "lb", "hL", "hB", "nL", "nBr", "direct", "arrow", "P")
 
 #: the ``cfg`` vector of the env group: reward, safety and observation constants
 CFG = ("k_lo", "k_hi", "c_lo", "c_hi", "stroke_limit", "a_ref", "w_pitch", "w_stroke", "w_effort",

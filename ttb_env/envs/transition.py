@@ -17,8 +17,11 @@ Every stage is a function of env ``e`` over the named groups of :mod:`ttb_env.en
   the observation (:func:`_observe`; the preview :func:`_observe_preview`, the surveyed track ahead
   :func:`_observe_track`).
 
-One physics feeds it: the tabulated fast step (:func:`interval`: every stage and the solver steps in one
-compiled call, a loop over the envs, serial or on numba's threads; :func:`interval_start` at a reset).
+One physics feeds it: the tabulated fast step (:func:`span_interval`, :func:`line_interval`: every stage and the
+solver steps in one compiled call, a loop over the envs, serial or on numba's threads; also the start of an
+episode at a reset).  The model's own part, one span's or a line's (:func:`_model`), is chosen
+by a constant argument of the driver :func:`_interval_range`, and each model has its entry points, so an env
+compiles its own model's step only.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..jit import jit as _jit
+from ..jit import numba
 from ..jit import prange as _prange
 from ..physics.suspension import bump_force, lag_step
 from ..solver.dense import _cut, _cut2, _view
@@ -612,7 +616,8 @@ def _fast_groups(A, irract):
 
 @_jit()
 def _start_state(e, A, work, groups):
-    """Start of env ``e``'s episode after the batched solver's reset: if ``pending[e]``, the initial state
+    """Start of env ``e``'s episode after the batched solver's reset, its axle rows and irregularity at the start
+    in ``work`` (the model's ``start`` part, :func:`_model`): if ``pending[e]``, the initial state
     from the linear maps (``BatchedCMSSolver._reset_by_maps``): ``q = q0 + Q_r r``, ``q' = 0``,
     ``q'' = a0 + A_r r + A_rd r' + A_rdd r'' - v (b1 + B1 r) - v^2 (b2 + B2 r)`` with ``smm = [Q_r, A_r,
     A_rd, A_rdd, B1, B2]`` (6, n, Na), ``smv = [q0, a0, b1, b2]`` (4, n) and the irregularity ``r, r', r''``
@@ -629,10 +634,6 @@ def _start_state(e, A, work, groups):
     ni = Kia.shape[2]
     G, Gd, Gdd, r, rd, rdd, wt = work[0], work[1], work[2], work[5], work[6], work[7], work[24]
     nB = G.shape[1]
-    if A[4][FS.is_line] > 0.5:
-        _nb_line_rows(e, step_index[e], state, const, line, ltracks, irr, work)
-    else:
-        _nb_rows(e, step_index[e], state, const, table, irr, False, work)
     if pending[e]:
         v = speed[e]
         for j in range(q.shape[1]):
@@ -710,16 +711,55 @@ def _env_scratch(A, ch, n_act):
     return sig, wsig, ms, stroke, rate, vv, vd, ua
 
 
+#: the models, one span and a line (``model`` of :func:`_interval_range`: a compile-time constant)
+SPAN, LINE = 0, 1
+
+
+def _model(model, start, e, A, work, fsc, isc, groups, outs, dummy2, dummy3):
+    """The model's part of env ``e``'s interval: at the start of an episode (``start``) the axle rows and
+    irregularity at its current step into ``work``, else one Newmark step.  One span (:data:`SPAN`:
+    :func:`~ttb_env.solver.step_kernels._nb_rows`, :func:`~ttb_env.solver.step_kernels._nb_env_step`) or a line
+    (:data:`LINE`: :func:`~ttb_env.solver.line_kernels._nb_line_rows`, and
+    :func:`~ttb_env.solver.line_kernels._nb_line_env_step` in the compact columns of its configuration, scratch
+    ``fsc``, ``isc``).  Compiled code only, ``model`` a constant: the overload below compiles that model's part
+    alone, so an env never compiles the other model's step."""
+    raise NotImplementedError("_model is called from compiled code only")
+
+
+def _span_model(model, start, e, A, work, fsc, isc, groups, outs, dummy2, dummy3):
+    state, const, table, track, veh, irr, line, ltracks = groups
+    if start:
+        _nb_rows(e, state[3][e], state, const, table, irr, False, work)
+    else:
+        _nb_env_step(e, 0, work, state, const, table, track, veh, irr, outs)
+
+
+def _line_model(model, start, e, A, work, fsc, isc, groups, outs, dummy2, dummy3):
+    state, const, table, track, veh, irr, line, ltracks = groups
+    if start:
+        _nb_line_rows(e, state[3][e], state, const, line, ltracks, irr, work)
+    else:
+        _nb_line_env_step(e, 0, fsc, isc, state, const, line, ltracks, veh, irr, outs, dummy2, dummy3)
+
+
+@numba.extending.overload(_model, prefer_literal=True)
+def _model_overload(model, start, e, A, work, fsc, isc, groups, outs, dummy2, dummy3):
+    if not isinstance(model, numba.types.IntegerLiteral) or model.literal_value not in (SPAN, LINE):
+        raise numba.core.errors.TypingError(f"model = {model} is invalid: valid values are the constants SPAN, LINE")
+    return _line_model if model.literal_value == LINE else _span_model
+
+
 @_jit()
-def _interval_range(e_lo, e_hi, active, act, start, u_now, obs, irract, A, ch):
-    """One control interval of the ``active`` envs among ``e_lo <= e < e_hi`` on the fast physics
-    (``start``: instead, the first sample of their episodes after the solver's reset, see
-    :func:`interval_start`).  Chunk ``ch`` works in row ``ch`` of the scratch."""
+def _interval_range(e_lo, e_hi, active, act, start, u_now, obs, irract, model, A, ch):
+    """One control interval of the ``active`` envs among ``e_lo <= e < e_hi`` (``start``: instead, the first
+    sample of their episodes after the solver's reset, see :func:`span_interval`), the solver's part that of
+    ``model`` (:data:`SPAN` or :data:`LINE`, a constant: :func:`_model`).  Chunk ``ch`` works in row ``ch`` of the
+    scratch."""
     groups = _fast_groups(A, irract)  # the fast step's arrays, viewed once per call
     state, const, table, track, veh, irr, line, ltracks = groups
     q = state[0]
     dummy3, pending = _v3(A, FF.dummy3), _i1(A, FI.pending)
-    dummy2, is_line = _v2(A, FF.dummy2), A[4][FS.is_line] > 0.5
+    dummy2 = _v2(A, FF.dummy2)
     outs = (_v3(A, PF.cout), True, dummy3, False, dummy3, False, _v4(A, PF.xout), True)
     n_sub = int(A[4][ES.n_sub])
     out = _v2(A, EF.out)
@@ -739,6 +779,7 @@ def _interval_range(e_lo, e_hi, active, act, start, u_now, obs, irract, A, ch):
             _zero(e, u_now, A)  # (no bump-stop forces yet: the reset's loads are those of the settings)
             if pending[e]:  # the reset left the base suspension's blocks and the state by the maps to this call
                 _blocks(e, A, veh, fsc, isc, fo, fi)
+            _model(model, start, e, A, work, fsc, isc, groups, outs, dummy2, dummy3)  # (start: True, a variable)
             _start_state(e, A, work, groups)
             _sample(e, A, sig, wsig, ms)
             _strokes(e, A, ni, stroke, rate, vv, vd)
@@ -753,14 +794,11 @@ def _interval_range(e_lo, e_hi, active, act, start, u_now, obs, irract, A, ch):
             _blocks(e, A, veh, fsc, isc, fo, fi)
         for j in range(2 * Nv):
             ms[j] = 0.0
-        safe = True
+        safe = not bad  # (True, as a computed value: a literal would compile _finish twice)
         for s in range(n_sub):
             if _actuator(e, A):
                 _blocks(e, A, veh, fsc, isc, fo, fi)
-            if is_line:
-                _nb_line_env_step(e, 0, fsc, isc, state, const, line, ltracks, veh, irr, outs, dummy2, dummy3)
-            else:
-                _nb_env_step(e, 0, work, state, const, table, track, veh, irr, outs)
+            _model(model, start, e, A, work, fsc, isc, groups, outs, dummy2, dummy3)  # (start: False, a variable)
             _sample(e, A, sig, wsig, ms)
             if _bump(e, A, ni, stroke, rate, vv, vd):
                 _loads(e, A, veh)
@@ -772,27 +810,29 @@ def _interval_range(e_lo, e_hi, active, act, start, u_now, obs, irract, A, ch):
         _finish(e, safe, clipped, ua, ni, u_now, obs, A, ms, stroke, rate, vv, vd)
 
 
-@_jit()
-def interval(active, act, u_now, obs, irract, F, LF, I, LI, S):
-    """One control interval of every active env on the fast physics, serially (:func:`_interval_range`);
-    ``F, LF, I, LI, S``: the arena (:attr:`Arena.packed`)."""
-    A = (F, LF, I, LI, S)
-    _interval_range(0, active.shape[0], active, act, False, u_now, obs, irract, A, 0)
+# --------------------------------------------------------------------------- the entry points, one per model
 
 
 @_jit()
-def interval_start(active, act, u_now, obs, irract, F, LF, I, LI, S):
-    """The start of an episode of every ``active`` env after its solver's reset: the initial state from the
-    linear maps and the base suspension's vehicle blocks where the reset left them to this call
-    (``BatchedCMSSolver.reset(defer=True)``, the ``pending`` flags), env state zeroed, the first sample's
-    bookkeeping and the observation (``act`` is not read)."""
-    A = (F, LF, I, LI, S)
-    _interval_range(0, active.shape[0], active, act, True, u_now, obs, irract, A, 0)
+def span_interval(start, active, act, u_now, obs, irract, F, LF, I, LI, S):
+    """One control interval of every active env of one span, serially (:func:`_interval_range` of
+    :data:`SPAN`); with ``start``, instead, the start of their episodes after their solver's reset: the
+    initial state from the linear maps and the base suspension's vehicle blocks where the reset left them to
+    this call (``BatchedCMSSolver.reset(defer=True)``, the ``pending`` flags), env state zeroed, the first
+    sample's bookkeeping and the observation (``act`` is not read).  ``F, LF, I, LI, S``: the arena
+    (:attr:`Arena.packed`)."""
+    _interval_range(0, active.shape[0], active, act, start, u_now, obs, irract, SPAN, (F, LF, I, LI, S), 0)
+
+
+@_jit()
+def line_interval(start, active, act, u_now, obs, irract, F, LF, I, LI, S):
+    """:func:`span_interval` over a line (:data:`LINE`)."""
+    _interval_range(0, active.shape[0], active, act, start, u_now, obs, irract, LINE, (F, LF, I, LI, S), 0)
 
 
 @_jit(parallel=True)
-def interval_parallel(n_chunks, active, act, u_now, obs, irract, F, LF, I, LI, S):
-    """:func:`interval` with the envs split into ``n_chunks`` contiguous chunks run on numba's threads
+def span_interval_parallel(n_chunks, active, act, u_now, obs, irract, F, LF, I, LI, S):
+    """:func:`span_interval` with the envs split into ``n_chunks`` contiguous chunks run on numba's threads
     (every env writes only its own rows; each chunk has its own scratch rows)."""
     A = (F, LF, I, LI, S)
     N = active.shape[0]
@@ -800,4 +840,16 @@ def interval_parallel(n_chunks, active, act, u_now, obs, irract, F, LF, I, LI, S
         raise ValueError("n_chunks exceeds the rows of the scratch")
     for ch in _prange(n_chunks):
         _interval_range(ch * N // n_chunks, (ch + 1) * N // n_chunks, active, act, False, u_now, obs, irract,
-                        A, ch)
+                        SPAN, A, ch)
+
+
+@_jit(parallel=True)
+def line_interval_parallel(n_chunks, active, act, u_now, obs, irract, F, LF, I, LI, S):
+    """:func:`span_interval_parallel` over a line (:data:`LINE`)."""
+    A = (F, LF, I, LI, S)
+    N = active.shape[0]
+    if n_chunks > A[1][EF.scratch, 1] or n_chunks > A[1][FF.fscratch, 1]:
+        raise ValueError("n_chunks exceeds the rows of the scratch")
+    for ch in _prange(n_chunks):
+        _interval_range(ch * N // n_chunks, (ch + 1) * N // n_chunks, active, act, False, u_now, obs, irract,
+                        LINE, A, ch)

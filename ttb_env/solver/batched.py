@@ -412,8 +412,8 @@ class BatchedCMSSolver:
         ``defer=True`` (the compiled vector environment): where the reset puts envs on the base suspension
         ``k0, c0`` at the canonical start, whose initial state is linear in the irregularity under the axles
         (:meth:`_build_start_maps`), their state and vehicle blocks are left to a compiled start
-        (``ttb_env.envs.transition.interval_start``: it evaluates the irregularity there anyway) and marked in
-        :attr:`start_pending`; the caller must run it before anything reads the state.
+        (``ttb_env.envs.transition.span_interval`` with ``start``: it evaluates the irregularity there anyway) and
+        marked in :attr:`start_pending`; the caller must run it before anything reads the state.
         """
         idx = np.arange(self.N) if idx is None else np.atleast_1d(np.asarray(idx, np.intp))
         if speed is not None:

@@ -742,7 +742,7 @@ def _line_model(model, start, e, A, work, fsc, isc, groups, outs, dummy2, dummy3
         _nb_line_env_step(e, 0, fsc, isc, state, const, line, ltracks, veh, irr, outs, dummy2, dummy3)
 
 
-@numba.extending.overload(_model, prefer_literal=True)
+@numba.extending.overload(_model, prefer_literal=True, inline="always")
 def _model_overload(model, start, e, A, work, fsc, isc, groups, outs, dummy2, dummy3):
     if not isinstance(model, numba.types.IntegerLiteral) or model.literal_value not in (SPAN, LINE):
         raise numba.core.errors.TypingError(f"model = {model} is invalid: valid values are the constants SPAN, LINE")

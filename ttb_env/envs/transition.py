@@ -39,36 +39,38 @@ from .observation import to_command, to_multiple
 from .schema import C, EF, EI, ES, FF, FI, FS, O, PF, PI, PS
 
 # --------------------------------------------------------------------------- named views of the groups
+# (plain calls, each compiled once: inlined by numba at each of their ~220 call sites they made every stage's
+# compilation slower, and LLVM inlines them anyway)
 
 
-@_jit(inline="always")
+@_jit()
 def _v1(G, k):
     """Float field ``k`` of group ``G = (F, LF, I, LI, S)`` as a 1-D view (``_v2`` .. ``_v4``: 2-D .. 4-D)."""
     return _view(G[0], G[1][k, 0], (G[1][k, 1],))
 
 
-@_jit(inline="always")
+@_jit()
 def _v2(G, k):
     return _view(G[0], G[1][k, 0], (G[1][k, 1], G[1][k, 2]))
 
 
-@_jit(inline="always")
+@_jit()
 def _v3(G, k):
     return _view(G[0], G[1][k, 0], (G[1][k, 1], G[1][k, 2], G[1][k, 3]))
 
 
-@_jit(inline="always")
+@_jit()
 def _v4(G, k):
     return _view(G[0], G[1][k, 0], (G[1][k, 1], G[1][k, 2], G[1][k, 3], G[1][k, 4]))
 
 
-@_jit(inline="always")
+@_jit()
 def _i1(G, k):
     """Int field ``k`` of group ``G`` as a 1-D view (``_i2``: 2-D)."""
     return _view(G[2], G[3][k, 0], (G[3][k, 1],))
 
 
-@_jit(inline="always")
+@_jit()
 def _i2(G, k):
     return _view(G[2], G[3][k, 0], (G[3][k, 1], G[3][k, 2]))
 

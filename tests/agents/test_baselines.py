@@ -7,7 +7,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 import ttb_env  # noqa: E402,F401
 from agents import baselines as bl  # noqa: E402

@@ -17,7 +17,7 @@ from agents import baselines
 from agents.residual import ResidualEnv, ResidualPolicy, ResidualVecEnv, combine
 from ttb_env.rollout import rollout
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 ENV_ID = "ttb_env/TrainTrackBridge-v1"
 KW = dict(mr=8, irregularity_components=200)
 

@@ -11,7 +11,7 @@ import pytest
 import ttb_env  # noqa: F401  (registers the ids)
 from ttb_env.envs import observation as ob
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 ENV_ID = "ttb_env/TrainTrackBridge-v0"
 SMALL = {"mr": 8, "irregularity_components": 200}

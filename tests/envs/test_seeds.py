@@ -36,7 +36,7 @@ def test_users_take_the_seeds_from_here():
     import sys
     from pathlib import Path
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
     from agents import baselines, evaluation
 
     assert evaluation.HELD_OUT_SEEDS == seeds.test_seeds()

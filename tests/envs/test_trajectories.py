@@ -12,7 +12,7 @@ machines (numpy's SIMD kernels of exp, sin, cos: AVX-512 against AVX2) and betwe
 and 300 steps turn that into up to 2.4e-8 of a quantity's scale (measured: the stored files against an
 AMD EPYC with AVX-512, any BLAS thread count; the v1 re-recording of 28b2949 measured 3e-8 for a
 changed summation order).  The BLAS thread count itself no longer matters (``ttb_env.blas``,
-``tests/test_track.py``).  1e-6 leaves 40x that margin and is still far below what any change of the
+``tests/physics/test_track.py``).  1e-6 leaves 40x that margin and is still far below what any change of the
 model, the reward or the observation moves (1e-4 and more).
 """
 
@@ -24,7 +24,7 @@ import pytest
 import _trajectories as T
 from ttb_env.envs import ENV_CONFIGS
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).resolve().parents[1] / "data"
 RECORDED = {env_id: name for name, ids in T.RELEASES.items() for env_id in ids}
 RTOL = 1e-6  #: agreement with the stored trajectories, relative to each quantity's scale (module docstring)
 

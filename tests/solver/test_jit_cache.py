@@ -22,7 +22,7 @@ import pytest
 
 pytest.importorskip("numba")
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 CALLEE = """\
 from ttb_env.jit import jit

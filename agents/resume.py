@@ -17,7 +17,7 @@ missing there, and is written to ``train_state.npz`` (plain arrays and one JSON 
 :func:`restore_envs` (right after the load, before ``learn``) replays the envs and puts the wrappers'
 state back; :func:`restore_random` (at the resumed run's first ``on_rollout_start``, after anything
 ``learn``'s set-up drew) puts the generators and exploration matrices back.  On the CPU with torch's
-deterministic kernels the resumed run is then the uninterrupted one bit for bit (tests/test_resume.py).
+deterministic kernels the resumed run is then the uninterrupted one bit for bit (tests/agents/test_resume.py).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Fixed-seed trajectories of every registered id, single and vector, through the public API only.
 
-``python tests/_trajectories.py OUT.npz ID...`` writes them for the given ids; ``tests/test_trajectories.py``
+``python tests/_trajectories.py OUT.npz ID...`` writes them for the given ids; ``tests/envs/test_trajectories.py``
 replays them and compares with the stored files: :data:`RELEASES` (the ids of ``tests/data/trajectories_29eb3cb.npz``
 recorded at commit 29eb3cb, before the architecture's rewrite; the line ids recorded when they were released).
 """

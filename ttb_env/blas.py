@@ -3,7 +3,7 @@
 A multithreaded BLAS (OpenBLAS, MKL) may split a long product into a different order of sums for
 each thread count, so the same model built with ``OPENBLAS_NUM_THREADS`` set or not (or on machines
 with other core counts) differed in the last bits, and the pinned trajectories of
-``tests/test_trajectories.py`` by up to ~1e-9 relative downstream.  The products whose inner dimension
+``tests/envs/test_trajectories.py`` by up to ~1e-9 relative downstream.  The products whose inner dimension
 is long enough to be threaded, the quadrature integrals of the track models (thousands of nodes), run
 through :func:`one_thread`.
 """

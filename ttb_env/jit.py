@@ -16,7 +16,7 @@ Why a custom cache
 numba's own ``cache=True`` stamps a cached function with the hash of *its own* source file
 only (numba issue #1833, still so in numba 0.68): a kernel cached in file A that calls a
 kernel in file B embeds B's compiled code, and keeps using that stale copy after B is edited,
-because A's file did not change.  (``tests/test_jit_cache.py`` shows it happening.)
+because A's file did not change.  (``tests/solver/test_jit_cache.py`` shows it happening.)
 
 Here every function compiled by :func:`jit` is stamped instead with
 
@@ -58,7 +58,7 @@ A corrupt cache
 ---------------
 A cache file that cannot be read back (an ``.nbi`` / ``.nbc`` truncated by a kill or a full disk,
 or garbled) is dropped: the kernel's index is emptied, the kernel compiled again and saved afresh,
-with a ``NumbaWarning`` naming the file's kernel and the error (``tests/test_jit_cache.py``).
+with a ``NumbaWarning`` naming the file's kernel and the error (``tests/solver/test_jit_cache.py``).
 """
 
 from __future__ import annotations

@@ -424,7 +424,7 @@ class SolverParams:
     dt : float
         Newmark time step [s].  Halving the default 1e-3 s changes every peak
         output of ``ttb simulate`` for the paper cases by < 0.1 % (measured in
-        ``docs/convergence.md``; ``tests/test_convergence.py``).
+        ``docs/convergence.md``; ``tests/solver/test_convergence.py``).
     window : str
         ``"rail"``: Eq. (6), an axle loads the model while on ``[-l0, lb + l0]``
         (default); ``"bridge"``: Eq. (32), only while on ``[0, lb]`` and the

@@ -57,7 +57,7 @@ def test_layout_matches_env(env):
     from ttb_env.envs import observation
 
     lay = Layout.from_env(env)
-    # the controllers read the env's scales (ttb_env/envs/observation.py; tests/test_observation.py), not copies
+    # the controllers read the env's scales (ttb_env/envs/observation.py; tests/envs/test_observation.py), not copies
     assert lay.obs.a_scale == observation.A_SCALE and lay.obs.rate_scale == observation.RATE_SCALE
     assert lay.obs.stroke_scale == env.unwrapped.config["stroke_limit"]
     assert lay.obs.n_obs == env.observation_space.shape[0]

@@ -177,7 +177,7 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
 
     ## Version History
     * v0: initial release; ``backend`` added (same dynamics, compiled by default); the transition written once
-      for both backends (same trajectories to 1e-12, ``tests/test_trajectories.py``); new ``info`` keys
+      for both backends (same trajectories to 1e-12, ``tests/envs/test_trajectories.py``); new ``info`` keys
       (``suspension_k/c``, ``wheel_unloading``, bump-stop counts, ``nmv_z``, ``cc_z_max``) with the same dynamics.
     * v1: suspensions as built: ``actuator="lag"`` (the actual settings observed) and ``bump_stops=True``;
       ``ttb_env/Line-v1`` was the default id for training and benchmarks until v2.

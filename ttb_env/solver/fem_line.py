@@ -33,7 +33,7 @@ the Green's columns, the Schur-complement kernel, the static states, contact for
 control, all outputs are FESolver's methods unchanged (``FESolver._setup_track`` builds the
 track part for both).  So a line of one span between two equal approaches reproduces
 :class:`~ttb_env.solver.fem.FESolver` on the equivalent :class:`~ttb_env.params.Scenario` to
-round-off (``tests/test_fem_line.py``).  ``CMSSolver._setup_train`` reads the span and approach
+round-off (``tests/solver/test_fem_line.py``).  ``CMSSolver._setup_train`` reads the span and approach
 of a one-bridge ``Scenario``; it is handed a view of the :class:`~ttb_env.line.LineScenario`
 (:class:`_LineTrainView`) in which the whole line is the window: ``lb = L``, ``l0 = 0``.
 

@@ -1,7 +1,7 @@
 """A critic that knows more than the actor (asymmetric actor-critic; issue 32).
 
 On the line ids the return of every sample is spread ~50x more by the track ahead (which the policy does not
-observe) than by the action (``benchmarks/learning_signal.py``): a value function of the observation cannot
+observe) than by the action (``python -m agents.studies learning-signal``): a value function of the observation cannot
 predict that part, so it stays in every advantage.  During training only, the critic may see what no train
 knows but the simulator does: the solver state ``[q, q']`` (``full_state``) and the ridden track profile ahead
 of every car (``track_preview_points`` with no survey noise and no position error).  The actor sees only the

@@ -1,7 +1,7 @@
 """A reward relative to a passive twin on the same track (issue 32: a control variate for learners from scratch).
 
 On the line ids the track ahead (not observed) spreads the return of every sample ~50x more than a deviation
-from passive moves it (``benchmarks/learning_signal.py``).  :class:`PassiveTwinVecEnv` steps, beside the
+from passive moves it (``python -m agents.studies learning-signal``).  :class:`PassiveTwinVecEnv` steps, beside the
 training env, a *twin* vector env of the same configuration with the zero (passive) command on the same
 episodes (each twin sub-env drawn from the same generator state as its training sub-env at every reset), and
 gives the learner

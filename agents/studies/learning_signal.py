@@ -1,8 +1,7 @@
-#!/usr/bin/env python3
 """What a learner from scratch sees (issue 32, point 1): the advantage of a deviation from passive, by branching.
 
-    python benchmarks/learning_signal.py                      # Line-v1, validation seeds 900-902
-    python benchmarks/learning_signal.py --seeds 1 --every 600 --holds 1 10
+    python -m agents.studies learning-signal                      # Line-v1, validation seeds 900-902
+    python -m agents.studies learning-signal --seeds 1 --every 600 --holds 1 10
 
 A learner from scratch starts at passive (a zero action) and must find, from its own noisy returns, that other
 commands pay.  At every ``--every``-th control step of passive episodes on the validation seeds, the env is
@@ -22,24 +21,20 @@ from __future__ import annotations
 
 import argparse
 import copy
-import sys
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import ttb_env  # noqa: E402,F401
-from agents.baselines import Skyhook  # noqa: E402
-from ttb_env.envs.config import DEFAULT_ENV_ID  # noqa: E402
-from ttb_env.seeds import validation_seeds  # noqa: E402
+import ttb_env  # noqa: F401
+from agents.baselines import Skyhook
+from ttb_env.envs.config import DEFAULT_ENV_ID
+from ttb_env.seeds import validation_seeds
 
 DEVIATIONS = ("k-1", "c-1", "sky")
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def main(argv=None, prog=None) -> int:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default=DEFAULT_ENV_ID)
     p.add_argument("--seeds", type=int, default=3, help="validation episodes (seeds 900, 901, ...)")
     p.add_argument("--every", type=int, default=300, help="control steps between branch points")
@@ -107,7 +102,3 @@ def main(argv=None) -> int:
     for g in a.gammas:
         print(f"| | | {g:g} | {np.mean(base[g]):.2f} | {np.std(base[g]):.2f} | |")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,7 +1,6 @@
-#!/usr/bin/env python3
 """The noise of a learner's returns with and without a passive twin (issue 32, ``train.py --reward-baseline``).
 
-    python benchmarks/reward_baseline_noise.py              # Line-v1, 8 training sub-envs (seeds 0-7), 2 500 steps
+    python -m agents.studies reward-baseline-noise              # Line-v1, 8 training sub-envs (seeds 0-7), 2 500 steps
 
 A policy (``passive+noise``: the zero command with white noise of std 0.37, PPO's from-scratch exploration;
 ``const+noise``: the best constant of docs/training.md, u_k = -1, u_c = -2/3, with the same noise;
@@ -10,25 +9,21 @@ For each discount, the std over steps and sub-envs of the discounted return (Mon
 run) of the env's reward, of the reward relative to the twin (``beta = 1``) and relative with the fitted
 ``beta`` (``passive-fit``, the regression coefficient of the rewards).  The advantage of any deviation is the
 same for all three (the twin does not depend on the actions), so the ratio of the stds is the gain in
-signal-to-noise ratio (``benchmarks/learning_signal.py``: the advantages).
+signal-to-noise ratio (``python -m agents.studies learning-signal``: the advantages).
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import ttb_env  # noqa: E402,F401
-from agents.baselines import Skyhook  # noqa: E402
-from agents.twin import PassiveTwinVecEnv  # noqa: E402
-from agents.vecenv import SB3VecEnvAdapter  # noqa: E402
-from ttb_env.envs.config import DEFAULT_ENV_ID  # noqa: E402
+import ttb_env  # noqa: F401
+from agents.baselines import Skyhook
+from agents.twin import PassiveTwinVecEnv
+from agents.vecenv import SB3VecEnvAdapter
+from ttb_env.envs.config import DEFAULT_ENV_ID
 
 SIGMA = 0.37  # std of the exploration noise [-] (exp(log_std_init = -1) of ppo.yml's from-scratch entry)
 
@@ -42,8 +37,8 @@ def discounted(x, gamma, tail):
     return out[: len(x) - tail]
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def main(argv=None, prog=None) -> int:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default=DEFAULT_ENV_ID)
     p.add_argument("--n-envs", type=int, default=8)
     p.add_argument("--steps", type=int, default=2500, help="control steps of the run")
@@ -86,7 +81,3 @@ def main(argv=None) -> int:
             s0, s1, s2 = ge.std(), (ge - gt).std(), (ge - beta * gt).std()
             print(f"| {name} | {g:g} | {s0:.2f} | {s1:.2f} | {beta:.2f} | {s2:.2f} | {s0 / s2:.1f}x |")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,8 +1,7 @@
-#!/usr/bin/env python3
 """How much is left around skyhook? Its validation a_w over a grid of its own gains (issue 18's limits).
 
-    python benchmarks/skyhook_landscape.py                       # Line-v1, validation seeds 900-909
-    python benchmarks/skyhook_landscape.py --env ttb_env/Viaduct-v1 --seeds 10
+    python -m agents.studies skyhook-landscape                       # Line-v1, validation seeds 900-909
+    python -m agents.studies skyhook-landscape --env ttb_env/Viaduct-v1 --seeds 10
 
 A residual agent starts at skyhook (``agents.residual``) and can reach, among others, every skyhook with
 other gains.  This script evaluates continuous skyhook on the validation seeds (the seeds tuning sees)
@@ -16,22 +15,18 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from agents.baselines import Skyhook  # noqa: E402
-from agents.evaluation import evaluate  # noqa: E402
-from ttb_env.envs.config import DEFAULT_ENV_ID  # noqa: E402
-from ttb_env.seeds import validation_seeds  # noqa: E402
+from agents.baselines import Skyhook
+from agents.evaluation import evaluate
+from ttb_env.envs.config import DEFAULT_ENV_ID
+from ttb_env.seeds import validation_seeds
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def main(argv=None, prog=None) -> int:
+    p = argparse.ArgumentParser(prog=prog, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default=DEFAULT_ENV_ID)
     p.add_argument("--seeds", type=int, default=10, help="validation episodes (seeds 900, 901, ...)")
     p.add_argument("--c-sky", type=float, nargs="+", default=[3.5e4, 7e4, 1.4e5, 2.8e5], help="[N s/m]")
@@ -53,7 +48,3 @@ def main(argv=None) -> int:
         print(f"| {c:.3g} | {f:g} | {k:g} | {aw.mean():.5f} | {100 * (1 - aw / ref).mean():+.1f} |", flush=True)
     print(f"({time.time() - t0:.0f} s)")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

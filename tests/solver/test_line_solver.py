@@ -157,7 +157,7 @@ def test_batched_line_solver_equals_the_line_solver():
 def test_ring_line_solver_agrees_with_the_fe_line_solver():
     """Two ICE3 coaches at 70 m/s over two 24 m spans on an irregular rail (``_wave``): the ring line solver
     (mb = 6, highest rail wavenumber 0.69 1/m) and the independent FE line solver (h = 1 m) give the same
-    span peaks and car-body a_w (measured: peaks 0.015 %, a_w 0.7 %; benchmarks/fe_line_agreement.py on a
+    span peaks and car-body a_w (measured: peaks 0.015 %, a_w 0.7 %; ttb study fe-line-agreement on a
     555 m line: peaks <= 0.5 %, a_w <= 0.5 %)."""
     from ttb_env.comfort import weighted_rms
     from ttb_env.solver.fem_line import simulate_fe_line

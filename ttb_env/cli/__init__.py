@@ -3,22 +3,23 @@
 * ``simulate``: one passage, the peak responses as JSON (:mod:`ttb_env.cli.simulate`);
 * ``bench``: a benchmark suite for several policies (:mod:`ttb_env.cli.bench`);
 * ``converge``: convergence in ``mr``, ``mb``, ``dt`` and the FE ``h`` (:mod:`ttb_env.cli.converge`);
-* ``reproduce``: the paper's Figs. 4-11 (:mod:`ttb_env.cli.reproduce`).
+* ``reproduce``: the paper's Figs. 4-11 (:mod:`ttb_env.cli.reproduce`);
+* ``study``: the studies behind the docs' other figures and tables (:mod:`ttb_env.cli.study`).
 
 Each module has ``add_parser(subparsers)`` (its options; heavy imports stay inside its ``run``) and
 ``run(args) -> int``.  ``python -m ttb_env.cli`` is ``ttb``; ``python -m ttb_env.studies`` has only
-``converge`` and ``reproduce``.
+``converge``, ``reproduce`` and ``study``.
 """
 
 from __future__ import annotations
 
 import argparse
 
-from . import bench, converge, reproduce, simulate
+from . import bench, converge, reproduce, simulate, study
 from .simulate import SIMULATE_KEYS
 
 #: the subcommands of ``ttb``, in the order of ``ttb --help``
-COMMANDS = (simulate, bench, converge, reproduce)
+COMMANDS = (simulate, bench, converge, reproduce, study)
 
 __all__ = ["COMMANDS", "SIMULATE_KEYS", "build_parser", "main", "run"]
 

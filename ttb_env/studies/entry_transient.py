@@ -13,7 +13,7 @@ Both use the same rail-mode density (modes per metre of rail), so their rails ar
 converged.  Prints the peak car-body acceleration on the approach and on the bridge, and the
 bridge mid-span peaks of both; writes ``docs/img/entry_transient.png``.
 
-    python benchmarks/entry_transient.py [--modes-per-m 2.0] [--out docs/img/entry_transient.png]
+    ttb study entry-transient [--modes-per-m 2.0] [--out docs/img/entry_transient.png]
 """
 
 from __future__ import annotations
@@ -46,11 +46,11 @@ def cases(vehicle, n_veh, speed, modes_per_m, dt):
     return out
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def main(argv=None, prog=None) -> int:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--modes-per-m", type=float, default=2.0, help="rail modes per metre of rail (2 = converged)")
     ap.add_argument("--out", default="docs/img/entry_transient.png")
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -94,7 +94,4 @@ def main():
         ax.legend(fontsize=8, loc="lower left")
     fig.savefig(a.out, dpi=110)
     print("wrote", a.out)
-
-
-if __name__ == "__main__":
-    main()
+    return 0

@@ -26,7 +26,7 @@ irregularity, DMF = max |u_mid(t)| / max |u_mid,static| per span, the static one
 ``LineSolver.static_state`` over the train positions; figure and CSV, with the resonance speeds
 v = f1 L / i of the viaduct marked.
 
-    python benchmarks/fe_line_agreement.py [--quick] [--out-dir docs/img] [--update-docs docs/lines.md]
+    ttb study fe-line-agreement [--quick] [--out-dir docs/img] [--update-docs docs/lines.md]
 
 ``--quick``: one speed, a coarser FE mesh and time step, three DMF speeds, outputs named ``*_quick``.
 ``--update-docs FILE`` replaces the tables between the markers of the section "Validation against the FE
@@ -55,7 +55,7 @@ from ttb_env.physics.irregularity import IrregularityProfile
 from ttb_env.solver.fem_line import simulate_fe_line
 from ttb_env.solver.line import LineSolver, simulate_line
 
-BEGIN = "<!-- fe_line_agreement: begin (tables written by benchmarks/fe_line_agreement.py) -->"
+BEGIN = "<!-- fe_line_agreement: begin (tables written by ttb study fe-line-agreement) -->"
 END = "<!-- fe_line_agreement: end -->"
 K_RAIL = 0.7        #: target wavenumber [1/m] of the highest rail mode of both rail bases
 END_CLEARANCE = 10.0  #: a passage ends with the first axle this far [m] before the end of the line
@@ -376,8 +376,8 @@ def update_docs(path: Path, text: str) -> None:
 # --------------------------------------------------------------------------- main
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def main(argv=None, prog=None) -> int:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="smoke run: one speed, h = 1 m, dt = 1e-3 s, 3 DMF speeds")
     ap.add_argument("--out-dir", default="docs/img", help="folder of the figure and the CSV files")
     ap.add_argument("--update-docs", default=None, metavar="FILE", help="write the tables into FILE (docs/lines.md)")
@@ -512,7 +512,4 @@ def main(argv=None):
                 "\n### DMF of the viaduct\n\n" + t3)
         update_docs(Path(a.update_docs), text)
         print(f"updated {a.update_docs}")
-
-
-if __name__ == "__main__":
-    main()
+    return 0

@@ -1,6 +1,6 @@
 """Does anything happen where spans enter or leave the model?  (issue 16, point 3)
 
-    python benchmarks/line_transient.py [--speeds 50 70 90] [--plot docs/img/line_transient.png]
+    ttb study line-transient [--speeds 50 70 90] [--plot docs/img/line_transient.png]
 
 Passive runs (all commands 0) of ``ttb_env/Line-v0`` over the whole default line, per speed:
 
@@ -45,8 +45,8 @@ def passive_run(env, speed, irregularity, seed=1000):
     return t, a, float(info["a_w"]), int(sw)
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def main(argv=None, prog=None) -> int:
+    ap = argparse.ArgumentParser(prog=prog, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--speeds", type=float, nargs="*", default=[50.0, 70.0, 90.0])
     ap.add_argument("--plot", default=None)
     a = ap.parse_args(argv)
@@ -100,7 +100,4 @@ def main(argv=None):
         fig.tight_layout()
         atomic_save(a.plot, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
         print("wrote", a.plot)
-
-
-if __name__ == "__main__":
-    main()
+    return 0

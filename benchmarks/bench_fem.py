@@ -40,14 +40,15 @@ def timed(fn, repeat):
     return res, best, total
 
 
-def main():
+def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--h", type=float, default=0.25, help="FE element size [m] (default 0.25)")
     ap.add_argument("--mb", type=int, default=8, help="CMS bridge modes (default 8)")
     ap.add_argument("--mr", type=int, default=8, help="CMS rail modes (default 8)")
     ap.add_argument("--speed", type=float, default=20.0, help="train speed [m/s] (default 20)")
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
+    out = {}
     for name, preset in (("paper-sprung", paper_sprung), ("paper-car", paper_car)):
         sc = preset(mb=a.mb, mr=a.mr).replace(speed=a.speed)
         cms, t_cms, tot_cms = timed(lambda: simulate(sc), a.repeat)
@@ -63,6 +64,8 @@ def main():
         print(f"  {'output':<42}{'CMS':>14}{'FE':>14}{'FE/CMS - 1':>12}")
         for k in KEYS:
             print(f"  {k:<42}{sc_[k]:>14.6g}{sf[k]:>14.6g}{sf[k] / sc_[k] - 1:>+12.2%}")
+        out[name] = dict(cms_s=t_cms, fe_s=t_fe, ratio=t_fe / t_cms, cms=sc_, fe=sf)
+    return out
 
 
 if __name__ == "__main__":

@@ -75,6 +75,8 @@ def main(argv=None):
         length = line.length if line is not None else float("nan")
         print(f"{name:<22}{length:>11.0f}{med[name]:>18.0f}{1e6 / med[name]:>9.1f}{base / med[name]:>20.2f}"
               f"{1e6 / med_step[name]:>22.1f}{base_step / med_step[name]:>16.2f}")
+    out = {name: dict(length_m=env.task.line.length if env.task.line is not None else None, steps_per_s=med[name],
+                      steps_alone_per_s=med_step[name], cost_ratio=base / med[name]) for name, env in envs.items()}
     if a.plot:
         import matplotlib
 
@@ -101,6 +103,7 @@ def main(argv=None):
         fig.tight_layout()
         atomic_save(a.plot, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
         print("wrote", a.plot)
+    return out
 
 
 if __name__ == "__main__":

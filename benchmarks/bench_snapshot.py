@@ -76,6 +76,7 @@ def main(argv=None):
     if vec is not None:
         print(f"  vector set_state into {args.vector} sub-envs       {med['vec_set']:8.1f} µs  = "
               f"{med['vec_set'] / med['vec_step']:.2f} batched steps of {med['vec_step']:.0f} µs")
+    return med
 
 
 if __name__ == "__main__":

@@ -39,11 +39,11 @@ def whole(sc, physics):
     return time.perf_counter() - t0, res.physics
 
 
-def main():
+def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cases", type=int, default=4, help="the first N cases (default all 4)")
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     cases = [("paper-sprung 20 m/s mb=mr=8", paper_sprung()), ("paper-car 20 m/s mb=mr=8", paper_car()),
              ("paper-sprung 20 m/s mb=8 mr=32", paper_sprung(mr=32)),
              ("paper-sprung 20 m/s mb=8 mr=128", paper_sprung(mr=128))][: a.cases]
@@ -52,6 +52,7 @@ def main():
           "simulate() = the whole call with summary()")
     print(f"{'case':<34}{'steps':>7}{'dofs':>6}{'exact [s]':>11}{'fast [s]':>10}{'baseline [s]':>14}"
           f"{'exact/base':>12}{'fast/base':>11}{'fast us/step':>14}{'simulate() exact|fast [s]':>27}")
+    out = {}
     for name, sc in cases:
         exact = min(simulate(sc, static=False, physics="exact").wall_time_s for _ in range(a.repeat))
         runs = [simulate(sc, static=False, physics="fast") for _ in range(a.repeat)]
@@ -63,6 +64,9 @@ def main():
         s = CMSSolver(sc)
         print(f"{name:<34}{n:>7}{s.n:>6}{exact:>11.3f}{fast:>10.3f}{base:>14.3f}{exact / base:>12.3f}"
               f"{fast / base:>11.4f}{fast / n * 1e6:>14.1f}{we:>14.2f} | {wf:<10.2f}")
+        out[name] = dict(steps=n, exact_s=exact, fast_s=fast, baseline_s=base, exact_ratio=exact / base,
+                         fast_ratio=fast / base, simulate_exact_s=we, simulate_fast_s=wf)
+    return out
 
 
 if __name__ == "__main__":

@@ -69,7 +69,7 @@ def test_every_subcommand_is_registered(capsys):
         main(["--help"])
     assert e.value.code == 0
     out = capsys.readouterr().out
-    for cmd in ("simulate", "bench", "converge", "reproduce"):
+    for cmd in ("simulate", "bench", "converge", "reproduce", "study"):
         assert cmd in out
 
 

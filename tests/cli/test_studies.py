@@ -132,13 +132,13 @@ def test_reproduce_requires_a_figure(capsys):
     assert "--figure" in capsys.readouterr().err
 
 
-def test_python_m_ttb_env_studies_has_the_two_study_commands():
+def test_python_m_ttb_env_studies_has_the_study_commands():
     import subprocess
     import sys
 
     r = subprocess.run([sys.executable, "-m", "ttb_env.studies", "--help"], capture_output=True, text=True,
                        check=True)
-    assert "converge" in r.stdout and "reproduce" in r.stdout and "simulate" not in r.stdout
+    assert "converge" in r.stdout and "reproduce" in r.stdout and "study" in r.stdout and "simulate" not in r.stdout
     r = subprocess.run([sys.executable, "-m", "ttb_env.studies", "reproduce", "--out", "unused"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "--figure" in r.stderr

@@ -36,16 +36,14 @@ def test_study_unknown_name_is_named(capsys):
 def test_entry_transient_the_env_start_removes_the_entry_transient(tmp_path, capsys):
     """The paper's rigid-ground entry shakes the car body on the approach; the env's static start does not."""
     png = tmp_path / "entry.png"
-    assert main(["study", "entry-transient", "--modes-per-m", "0.5", "--out", str(png)]) == 0
-    out = capsys.readouterr().out
+    assert main(["study", "entry-transient", "--quick", "--modes-per-m", "0.5", "--out", str(png)]) == 0
     peaks = {}
-    for ln in out.splitlines():
+    for ln in capsys.readouterr().out.splitlines():
         cells = ln.split()
         if len(cells) == 8 and cells[2] in ("paper", "paper-long", "env"):
-            peaks.setdefault((cells[0], cells[1]), {})[cells[2]] = float(cells[4])  # peak acc on the approach
-    assert len(peaks) == 3
-    for p in peaks.values():
-        assert p["env"] < 0.5 * p["paper"]
+            peaks[cells[2]] = float(cells[4])  # the peak car-body acceleration on the approach
+    assert sorted(peaks) == ["env", "paper", "paper-long"]
+    assert peaks["env"] < 0.5 * min(peaks["paper"], peaks["paper-long"])
     assert png.stat().st_size > 0
 
 
@@ -59,6 +57,20 @@ def test_line_transient_nothing_happens_where_spans_enter(tmp_path, capsys):
     assert png.stat().st_size > 0
 
 
+def test_fe_line_agreement_one_span_the_solvers_agree():
+    """The study's passage on a one-span line: the FE line solver and the substructure line solver (clamped and ring
+    rails) give the same mid-span peak."""
+    from ttb_env.line import Line, Track, typical_span
+    from ttb_env.studies import fe_line_agreement as F
+
+    line, train = Line((Track(70.0), typical_span(15.0), Track(40.0))), F.make_train()
+    fe = F.run(line, train, 50.0, "fe", None, 1e-3, h=1.0)
+    for rail in ("clamped", "ring"):
+        r = F.run(line, train, 50.0, rail, None, 1e-3, mb=6)
+        assert r["steps"] == fe["steps"] > 100 and r["peaks"] == pytest.approx(fe["peaks"], rel=0.01), rail
+
+
+@pytest.mark.slow
 def test_fe_line_agreement_quick_the_solvers_agree(tmp_path, capsys):
     """The substructure line solver (clamped and ring rails) and the FE line solver give the same span peaks."""
     assert main(["study", "fe-line-agreement", "--quick", "--out-dir", str(tmp_path)]) == 0

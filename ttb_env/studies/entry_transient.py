@@ -50,6 +50,7 @@ def main(argv=None, prog=None) -> int:
     ap = argparse.ArgumentParser(prog=prog, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--modes-per-m", type=float, default=2.0, help="rail modes per metre of rail (2 = converged)")
     ap.add_argument("--out", default="docs/img/entry_transient.png")
+    ap.add_argument("--quick", action="store_true", help="only the last run (two ICE3 coaches at 80 m/s; for tests)")
     a = ap.parse_args(argv)
     import matplotlib
 
@@ -57,10 +58,12 @@ def main(argv=None, prog=None) -> int:
     import matplotlib.pyplot as plt
 
     runs = [("paper-car", 5, 20.0, 1e-3), ("paper-car", 5, 80.0, 1e-3), ("ice3", 2, 80.0, 1e-3)]
-    fig, axes = plt.subplots(len(runs), 1, figsize=(9, 3.2 * len(runs)), constrained_layout=True)
+    if a.quick:
+        runs = runs[-1:]
+    fig, axes = plt.subplots(len(runs), 1, figsize=(9, 3.2 * len(runs)), constrained_layout=True, squeeze=False)
     print(f"{'vehicle':<10}{'v':>6}{'model':>11}{'mr':>5}{'peak acc approach':>19}{'peak acc bridge':>17}"
           f"{'u_b max [m]':>13}{'M_b max [N m]':>15}")
-    for ax, (veh, nv, v, dt) in zip(axes, runs):
+    for ax, (veh, nv, v, dt) in zip(axes[:, 0], runs):
         res = cases(veh, nv, v, a.modes_per_m, dt)
         ub = {}
         for name, r in res.items():

@@ -401,6 +401,7 @@ def test_evaluate_policy_vecenv():
     venv.close()
 
 
+@pytest.mark.slow
 def test_tuned_skyhook_beats_passive():
     """On two training seeds (never held-out ones) the tuned skyhook gives a higher return and lower a_w."""
     scen = [(0, None), (1, None)]

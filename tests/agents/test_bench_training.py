@@ -11,6 +11,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import bench_training  # noqa: E402
 
 
+@pytest.mark.slow
 def test_bench_training_prints_the_table(capsys):
     assert bench_training.main(["--env", "ttb_env/TrainTrackBridge-v1", "--n-envs", "1", "--rounds", "1"]) == 0
     out = capsys.readouterr().out

@@ -18,6 +18,7 @@ from agents.residual import ResidualEnv, ResidualPolicy, ResidualVecEnv, combine
 from ttb_env.rollout import rollout
 
 ROOT = Path(__file__).resolve().parents[2]
+SLOW = pytest.mark.slow  # (the other cases of a parametrized check run by default)
 ENV_ID = "ttb_env/TrainTrackBridge-v1"
 KW = dict(mr=8, irregularity_components=200)
 
@@ -172,6 +173,7 @@ def test_zero_ppo_correction_evaluates_as_the_base(tmp_path):
 ENV = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
 
 
+@pytest.mark.slow
 def test_train_residual(tmp_path):
     import train
 
@@ -197,8 +199,8 @@ def test_train_residual(tmp_path):
 
 @pytest.mark.parametrize("argv, names", [
     (["--residual", "nope"], ["--residual", "'nope'", "skyhook"]),
-    (["--residual", "skyhook", "--residual-scale", "3"], ["--residual-scale", "3", "(0, 2]"]),
-    (["--residual-scale", "0.5"], ["--residual-scale", "--residual"]),
+    pytest.param(["--residual", "skyhook", "--residual-scale", "3"], ["--residual-scale", "3", "(0, 2]"], marks=SLOW),
+    pytest.param(["--residual-scale", "0.5"], ["--residual-scale", "--residual"], marks=SLOW),
 ])
 def test_train_residual_option_errors(tmp_path, argv, names):
     out = tmp_path / "run"

@@ -6,9 +6,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
+@pytest.mark.slow
 def test_rl_zoo3_trains_ppo_with_the_yaml(tmp_path):
     import rl_zoo3  # noqa: F401  (the dev extra installs it: pip install -e ".[dev]" -c constraints.txt)
 

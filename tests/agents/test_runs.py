@@ -97,6 +97,7 @@ def _dead_pid():
     return p.pid
 
 
+@pytest.mark.slow
 def test_second_run_on_one_out_is_refused_naming_the_first(tmp_path):
     out = tmp_path / "run"
     holder = _holder(out)
@@ -119,6 +120,7 @@ def test_second_run_on_one_out_is_refused_naming_the_first(tmp_path):
     assert FolderLock(out).acquire().took_over is None                 # a released lock leaves no record
 
 
+@pytest.mark.slow
 def test_lock_kept_by_a_dead_holders_child_is_taken_over(tmp_path):
     """The recorded holder is dead but a process it left (e.g. a forked worker) keeps the file locked."""
     dead = _dead_pid()
@@ -143,6 +145,7 @@ def _newest(out):
     return checkpoints.find_checkpoints(out / "checkpoint", legacy=False)
 
 
+@pytest.mark.slow
 def test_sigkill_and_resume_keep_the_validation(tmp_path):
     """Killed after its first checkpoint, the resumed run validates on the same absolute schedule: every
     multiple of --eval-freq once in eval_log.csv, best/ and the 'best on validation' row, the files
@@ -179,6 +182,7 @@ def test_sigkill_and_resume_keep_the_validation(tmp_path):
     _no_temporaries(out)
 
 
+@pytest.mark.slow
 def test_truncated_checkpoint_falls_back_to_the_previous_one(tmp_path, capsys):
     out = tmp_path / "trunc"
     args = _ppo(out, 256, "--eval-freq", "0", "--checkpoint-freq", "64")

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
+SLOW = pytest.mark.slow  # (the other cases of a parametrized check run by default)
 sys.path.insert(0, str(ROOT))
 
 import train  # noqa: E402
@@ -30,7 +31,7 @@ def _state(out):
     return json.loads((cps[0].path / "state.json").read_text()) if cps else None
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac", "td3", "tqc", "ppo_lstm"])
+@pytest.mark.parametrize("algo", ["ppo", *(pytest.param(a, marks=SLOW) for a in ("sac", "td3", "tqc", "ppo_lstm"))])
 def test_train_save_load_resume_evaluate(tmp_path, algo):
     out = tmp_path / algo
     args = ["--algo", algo, "--preset", "smoke", "--timesteps", "300", "--n-envs", "1", "--out", str(out), *SHORT,
@@ -66,6 +67,7 @@ def test_train_save_load_resume_evaluate(tmp_path, algo):
         assert evaluate.main([str(out / "model.zip"), "--episodes", "1", *SHORT, "--env-kwargs", "n_vehicles=3"]) == 2
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_from_its_last_checkpoint(tmp_path):
     out = tmp_path / "killed"
     freq = 200
@@ -111,6 +113,7 @@ def test_hyperparameter_overrides_and_linear_schedules():
         parse_hyperparams(["no_colon"])
 
 
+@pytest.mark.slow
 def test_best_model_on_validation_seeds_is_kept(tmp_path):
     """Periodic evaluations use the validation seeds (not the held-out test seeds); the best one is kept
     and compared in the final table."""
@@ -171,20 +174,20 @@ def _one_line_error(r, prog, *names):
     (["--timesteps", "0"], ["--timesteps", ">= 1"]),
     (["--checkpoint-freq", "-1"], ["--checkpoint-freq"]),
     (["--n-envs", "0"], ["--n-envs"]),
-    (["--eval-freq", "-5"], ["--eval-freq"]),
-    (["--eval-episodes", "0"], ["--eval-episodes"]),
-    (["--keep-checkpoints", "1"], ["--keep-checkpoints"]),
-    (["--seed", "950"], ["--seed", "validation seed"]),
-    (["--hyperparams", "n_steps"], ["--hyperparams", "n_steps"]),
-    (["--hyperparams", "n_epochs:-1"], ["n_epochs"]),
+    pytest.param(["--eval-freq", "-5"], ["--eval-freq"], marks=SLOW),
+    pytest.param(["--eval-episodes", "0"], ["--eval-episodes"], marks=SLOW),
+    pytest.param(["--keep-checkpoints", "1"], ["--keep-checkpoints"], marks=SLOW),
+    pytest.param(["--seed", "950"], ["--seed", "validation seed"], marks=SLOW),
+    pytest.param(["--hyperparams", "n_steps"], ["--hyperparams", "n_steps"], marks=SLOW),
+    pytest.param(["--hyperparams", "n_epochs:-1"], ["n_epochs"], marks=SLOW),
     (["--hyperparams", "policy_kwargs:dict(a=__import__('os').system('touch PWNED'))"], ["policy_kwargs", "__import__"]),
-    (["--env-kwargs", "speed_range"], ["--env-kwargs", "speed_range"]),
-    (["--env-kwargs", "render_mode=human"], ["--env-kwargs", "render_mode", "'human'"]),
-    (["--out", str(ROOT / "train.py")], ["--out", "is a file"]),
-    (["--action", "torque"], ["--action", "'torque'", "setting", "force"]),
-    (["--action", "force", "--residual", "skyhook"], ["--action", "--residual"]),
-    (["--critic", "oracle"], ["--critic", "'oracle'", "privileged"]),
-    (["--critic", "privileged", "--algo", "td3"], ["--critic", "td3"]),
+    pytest.param(["--env-kwargs", "speed_range"], ["--env-kwargs", "speed_range"], marks=SLOW),
+    pytest.param(["--env-kwargs", "render_mode=human"], ["--env-kwargs", "render_mode", "'human'"], marks=SLOW),
+    pytest.param(["--out", str(ROOT / "train.py")], ["--out", "is a file"], marks=SLOW),
+    pytest.param(["--action", "torque"], ["--action", "'torque'", "setting", "force"], marks=SLOW),
+    pytest.param(["--action", "force", "--residual", "skyhook"], ["--action", "--residual"], marks=SLOW),
+    pytest.param(["--critic", "oracle"], ["--critic", "'oracle'", "privileged"], marks=SLOW),
+    pytest.param(["--critic", "privileged", "--algo", "td3"], ["--critic", "td3"], marks=SLOW),
 ])
 def test_train_option_errors_are_one_line_before_any_work(tmp_path, argv, names):
     out = tmp_path / "run"
@@ -193,6 +196,7 @@ def test_train_option_errors_are_one_line_before_any_work(tmp_path, argv, names)
     assert not out.exists() and not (ROOT / "PWNED").exists()        # refused before anything is written
 
 
+@pytest.mark.slow
 def test_train_env_config_errors_name_the_option(tmp_path):
     """Checked in this process before any worker starts (a SubprocVecEnv worker's failure would show only
     as ConnectionResetError / EOFError)."""
@@ -215,12 +219,12 @@ def test_a_replay_buffer_too_large_for_memory_is_refused_before_the_model(tmp_pa
 
 @pytest.mark.parametrize("argv, names", [
     (["passive", "--episodes", "0"], ["--episodes", ">= 1"]),
-    (["passive", "--seed0", "-1"], ["--seed0"]),
-    (["passive", "--speed", "-3"], ["--speed"]),
-    (["passive", "--speed", "1e7", "--env-kwargs", "mr=8", "irregularity_components=200"], ["speed"]),
+    pytest.param(["passive", "--seed0", "-1"], ["--seed0"], marks=SLOW),
+    pytest.param(["passive", "--speed", "-3"], ["--speed"], marks=SLOW),
+    pytest.param(["passive", "--speed", "1e7", "--env-kwargs", "mr=8", "irregularity_components=200"], ["speed"], marks=SLOW),
     (["no/such/model.zip"], ["policy", "no/such/model.zip"]),
-    (["passive", "--video", "no/such/dir/x.gif"], ["--video", "no/such/dir"]),
-    (["passive", "--video", "x.mp4"], ["--video", "'x.mp4'", ".gif"]),     # before the episode is rendered
+    pytest.param(["passive", "--video", "no/such/dir/x.gif"], ["--video", "no/such/dir"], marks=SLOW),
+    pytest.param(["passive", "--video", "x.mp4"], ["--video", "'x.mp4'", ".gif"], marks=SLOW),  # before the episode is rendered
 ])
 def test_evaluate_option_errors_are_one_line(argv, names):
     _one_line_error(_script(ROOT / "evaluate.py", *argv), "evaluate.py", *names)

@@ -28,6 +28,7 @@ def test_sampled_hyperparameters_are_train_py_values():
     assert hp["policy_kwargs"] == "dict(log_std_init=-3.000, net_arch=[128, 128])"
 
 
+@pytest.mark.slow
 def test_two_processes_share_one_study_and_never_see_test_seeds(tmp_path):
     out = tmp_path / "study"
     argv = ["--algo", "sac", "--env", "ttb_env/TrainTrackBridge-v1", "--residual", "skyhook", "--trials", "2",

@@ -21,6 +21,7 @@ def test_bench_batched_help(capsys):
     assert "--sizes" in out and "--duration" in out and "ttb_env/Line-v1" in out
 
 
+@pytest.mark.slow
 def test_bench_batched_tiny_run(tmp_path, capsys):
     path = tmp_path / "out.json"
     res = bench_batched.main(["--duration", "0.05", "--sizes", "2", "--no-mujoco", "--json", str(path)])

@@ -199,6 +199,7 @@ def test_smoke_suite_reproducible_and_cli_outputs(tmp_path):
     assert e.value.code == 2
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_numbers():
     pytest.importorskip("dask.distributed")
     from dask.distributed import LocalCluster

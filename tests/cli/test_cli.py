@@ -78,6 +78,7 @@ def _ttb(*argv):
                           timeout=120)
 
 
+@pytest.mark.slow
 def test_user_errors_are_one_line_with_status_2(tmp_path):
     """A speed beyond the physical bound (ttb_env.params), a --json file in a missing folder (named, not
     the temporary file), a bad policy for ttb bench, output folders that are files: one line on stderr,

@@ -45,6 +45,7 @@ def _finite_info(info):
             assert np.isfinite(v), (k, v)
 
 
+@pytest.mark.slow
 def test_random_episodes_have_no_nan_anywhere():
     rng = np.random.default_rng(1)
     n_ep = 0

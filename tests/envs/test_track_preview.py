@@ -86,6 +86,7 @@ def test_a_flat_track_shows_only_the_survey_error_with_its_rms():
     env.close()
 
 
+@pytest.mark.slow
 def test_the_position_error_is_one_shift_per_episode_of_the_stated_rms():
     sigma_x = 1.5
     env = gym.make("ttb_env/TrainTrackBridge-v2", track_preview_points=40, track_preview_noise=0.0,

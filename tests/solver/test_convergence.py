@@ -25,6 +25,7 @@ def test_default_dt_converged_to_0p1_percent(preset):
     assert e_half < e_default  # the error falls as dt halves
 
 
+@pytest.mark.slow
 def test_outputs_converge_with_rail_and_bridge_modes():
     """Paper case, 20 m/s: successive refinements change the outputs less and less."""
     sc = paper_sprung()

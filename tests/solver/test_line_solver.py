@@ -123,6 +123,7 @@ def test_bad_line_scenarios_are_refused_with_the_parameter_named():
         LineSolver(Scenario())
 
 
+@pytest.mark.slow
 def test_batched_line_solver_equals_the_line_solver():
     """The compiled batched step over a line (ring columns by recurrence, psi tables, Z by the arrow blocks,
     configurations switched at block starts) follows the exact LineSolver with the same switch_every."""

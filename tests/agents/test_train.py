@@ -221,10 +221,11 @@ def test_a_replay_buffer_too_large_for_memory_is_refused_before_the_model(tmp_pa
     (["passive", "--episodes", "0"], ["--episodes", ">= 1"]),
     pytest.param(["passive", "--seed0", "-1"], ["--seed0"], marks=SLOW),
     pytest.param(["passive", "--speed", "-3"], ["--speed"], marks=SLOW),
-    pytest.param(["passive", "--speed", "1e7", "--env-kwargs", "mr=8", "irregularity_components=200"], ["speed"], marks=SLOW),
+    pytest.param(["passive", "--speed", "1e7", "--env-kwargs", "mr=8", "irregularity_components=200"], ["speed"],
+                 marks=SLOW),
     (["no/such/model.zip"], ["policy", "no/such/model.zip"]),
     pytest.param(["passive", "--video", "no/such/dir/x.gif"], ["--video", "no/such/dir"], marks=SLOW),
-    pytest.param(["passive", "--video", "x.mp4"], ["--video", "'x.mp4'", ".gif"], marks=SLOW),  # before the episode is rendered
+    pytest.param(["passive", "--video", "x.mp4"], ["--video", "'x.mp4'", ".gif"], marks=SLOW),  # before it is rendered
 ])
 def test_evaluate_option_errors_are_one_line(argv, names):
     _one_line_error(_script(ROOT / "evaluate.py", *argv), "evaluate.py", *names)

@@ -73,16 +73,11 @@ def test_every_subcommand_is_registered(capsys):
         assert cmd in out
 
 
-def _ttb(*argv):
-    return subprocess.run([sys.executable, "-m", "ttb_env.cli", *map(str, argv)], capture_output=True, text=True,
-                          timeout=120)
-
-
-@pytest.mark.slow
-def test_user_errors_are_one_line_with_status_2(tmp_path):
+def test_user_errors_are_one_line_with_status_2(tmp_path, capsys):
     """A speed beyond the physical bound (ttb_env.params), a --json file in a missing folder (named, not
     the temporary file), a bad policy for ttb bench, output folders that are files: one line on stderr,
-    exit status 2, before any work."""
+    exit status 2, before any work (run in this process, as ``ttb``'s ``main``: the same code path as the
+    command; ``python -m ttb_env.cli`` itself: test_simulate_stdout_and_help_document_every_key)."""
     (tmp_path / "f").write_text("a file")
     for argv, names in ((["simulate", "--speed", "1e7"], ["speed", "300"]),
                         (["simulate", "--speed", "30", "--json", tmp_path / "no" / "out.json"],
@@ -97,9 +92,11 @@ def test_user_errors_are_one_line_with_status_2(tmp_path):
                         (["converge", "--quick", "--out", tmp_path / "f" / "sub"], ["--out", "is a file, not a folder"]),
                         (["converge", "--quick", "--out", tmp_path / "c", "--cache", tmp_path], ["--cache", "folder"]),
                         (["reproduce", "--figure", "4", "--quick", "--out", tmp_path / "f"], ["--out", "is a file"])):
-        r = _ttb(*argv)
-        lines = r.stderr.strip().splitlines()
-        assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("ttb: error: "), r.stderr
+        with pytest.raises(SystemExit) as e:
+            main([str(a) for a in argv])
+        err = capsys.readouterr().err
+        lines = err.strip().splitlines()
+        assert e.value.code == 2 and len(lines) == 1 and lines[0].startswith("ttb: error: "), err
         assert all(n in lines[0] for n in names) and ".tmp" not in lines[0], lines[0]
     assert not (tmp_path / "b").exists() and not (tmp_path / "c").exists()
     assert (tmp_path / "f").read_text() == "a file"

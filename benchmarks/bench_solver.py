@@ -7,7 +7,7 @@ run: the plain assembly of Eq. (30) (``CMSSolver.system``) followed by the textb
 (``newmark_step``), and the whole ``simulate()`` call (model, passage, quasi-static response,
 ``summary()``: what ``ttb simulate`` does) with either physics.
 
-    python benchmarks/bench_solver.py [--repeat 3] [--cases 2]
+    python benchmarks/bench_solver.py [--repeat 3] [--cases 2] [--speed 20]
 """
 
 from __future__ import annotations
@@ -43,10 +43,13 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--cases", type=int, default=4, help="the first N cases (default all 4)")
+    ap.add_argument("--speed", type=float, default=20.0, help="train speed [m/s] (default 20, the paper's)")
     a = ap.parse_args(argv)
-    cases = [("paper-sprung 20 m/s mb=mr=8", paper_sprung()), ("paper-car 20 m/s mb=mr=8", paper_car()),
-             ("paper-sprung 20 m/s mb=8 mr=32", paper_sprung(mr=32)),
-             ("paper-sprung 20 m/s mb=8 mr=128", paper_sprung(mr=128))][: a.cases]
+    v = a.speed
+    cases = [(f"paper-sprung {v:g} m/s mb=mr=8", paper_sprung()), (f"paper-car {v:g} m/s mb=mr=8", paper_car()),
+             (f"paper-sprung {v:g} m/s mb=8 mr=32", paper_sprung(mr=32)),
+             (f"paper-sprung {v:g} m/s mb=8 mr=128", paper_sprung(mr=128))][: a.cases]
+    cases = [(name, sc.replace(speed=v)) for name, sc in cases]
     simulate(paper_car(), duration=0.01, static=False)  # (loads the compiled kernel once, not timed)
     print("integration of one passage [s] (best of --repeat); ratio = that / the plain baseline; "
           "simulate() = the whole call with summary()")

@@ -39,11 +39,11 @@ def test_bench_env_tiny_run(tmp_path, capsys):
 
 
 def test_bench_solver_tiny_run(capsys):
-    res = bench_solver.main(["--repeat", "1", "--cases", "1"])
+    res = bench_solver.main(["--repeat", "1", "--cases", "1", "--speed", "120"])
     (case,) = res.values()
     assert case["steps"] > 0 and all(_positive(case[k]) for k in ("exact_s", "fast_s", "baseline_s"))
     assert case["fast_ratio"] == pytest.approx(case["fast_s"] / case["baseline_s"])
-    assert "paper-sprung 20 m/s mb=mr=8" in capsys.readouterr().out
+    assert "paper-sprung 120 m/s mb=mr=8" in capsys.readouterr().out
 
 
 def test_bench_fem_tiny_run(capsys):

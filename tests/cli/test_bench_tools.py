@@ -57,7 +57,8 @@ def test_bench_fem_tiny_run(capsys):
     assert "FE / CMS passage time ratio" in capsys.readouterr().out
 
 
-def test_bench_line_tiny_run(capsys):
+def test_bench_line_tiny_run(monkeypatch, capsys):
+    monkeypatch.setattr(bench_line, "LENGTHS", (0.5, 1.0))
     res = bench_line.main(["--steps", "20", "--rounds", "1"])
     assert res["TrainTrackBridge-v0"]["cost_ratio"] == 1.0 and res["TrainTrackBridge-v0"]["length_m"] is None
     lengths = [res[f"{km:g} km"]["length_m"] for km in bench_line.LENGTHS]

@@ -158,13 +158,13 @@ class TrainTrackBridgeEnv(gym.Env, EzPickle):
     the compiled step's state (:meth:`~ttb_env.envs.core.EnvCore.exact_view`).  The exact solver
     (:class:`~ttb_env.solver.cms.CMSSolver`, analytic shapes) is the reference: ``ttb simulate --exact``,
     ``simulate(..., physics="exact")``; an env episode equals it to the round-off of the shape tables
-    (``tests/test_vector.py``).  ``backend`` is no longer a keyword (it selected a second, exact stepping
+    (``tests/solver/test_vector.py``).  ``backend`` is no longer a keyword (it selected a second, exact stepping
     loop until issue 33): ``backend="compiled"`` is accepted, any other value raises ``ValueError``.
 
     ## Version History
     * v0: initial release; ``backend`` added (same dynamics, compiled by default; the exact backend removed
       by issue 33, the same trajectories); the transition written once for both backends (same trajectories
-      to 1e-12, ``tests/test_trajectories.py``); new ``info`` keys
+      to 1e-12, ``tests/envs/test_trajectories.py``); new ``info`` keys
       (``suspension_k/c``, ``wheel_unloading``, bump-stop counts, ``nmv_z``, ``cc_z_max``) with the same dynamics.
     * v1: suspensions as built: ``actuator="lag"`` (the actual settings observed) and ``bump_stops=True``;
       ``ttb_env/Line-v1`` was the default id for training and benchmarks until v2.

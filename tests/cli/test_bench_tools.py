@@ -30,11 +30,11 @@ def test_bench_env_tiny_run(tmp_path, capsys):
     res = bench_env.main(["--duration", "0.02", "--ids", "ttb_env/TrainTrackBridge-v0", "--sb3-sizes", "1",
                           "--batch-sizes", "2", "--no-subproc", "--parallel-sizes", "--json", str(path)])
     rows = res["ids"]["ttb_env/TrainTrackBridge-v0"]["rows"]
-    assert [r["setup"] for r in rows][:3] == ["single env (exact)", "single env (compiled)", "SB3 DummyVecEnv"]
-    assert [r["n"] for r in rows] == [1, 1, 1, 2]
+    assert [r["setup"] for r in rows][:2] == ["single env", "SB3 DummyVecEnv"]
+    assert [r["n"] for r in rows] == [1, 1, 2]
     assert all(_positive(r["rate"]) for r in rows) and rows[0]["ratio"] == 1.0   # the baseline is the first row
     assert all(r["ratio"] == pytest.approx(r["rate"] / rows[0]["rate"]) for r in rows)
-    assert json.loads(path.read_text())["ids"]["ttb_env/TrainTrackBridge-v0"]["rows"][3]["n"] == 2
+    assert json.loads(path.read_text())["ids"]["ttb_env/TrainTrackBridge-v0"]["rows"][2]["n"] == 2
     assert "| batched" in capsys.readouterr().out
 
 

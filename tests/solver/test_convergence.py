@@ -25,13 +25,13 @@ def test_default_dt_converged_to_0p1_percent(preset):
     assert e_half < e_default  # the error falls as dt halves
 
 
-@pytest.mark.slow
 def test_outputs_converge_with_rail_and_bridge_modes():
-    """Paper case, 20 m/s: successive refinements change the outputs less and less."""
+    """Paper case, 20 m/s: successive refinements change the outputs less and less (the dynamic peaks: the
+    quasi-static response, which these do not read, is not computed)."""
     sc = paper_sprung()
 
     def run(mb, mr):
-        return simulate(sc.replace(solver=SolverParams(mb=mb, mr=mr, dt=1e-3))).summary()
+        return simulate(sc.replace(solver=SolverParams(mb=mb, mr=mr, dt=1e-3)), static=False).summary()
 
     by_mr = [run(8, mr) for mr in (8, 32, 128)]
     d = [abs(by_mr[i]["bridge_midspan_displacement_max"] / by_mr[2]["bridge_midspan_displacement_max"] - 1)
@@ -44,6 +44,6 @@ def test_outputs_converge_with_rail_and_bridge_modes():
     t = sc.track
     w0 = 22000 * 9.81 * t.lam / (2 * t.kf)
     assert abs(rr[2] / w0 - 1) < 0.1
-    by_mb = [simulate(sc.replace(solver=SolverParams(mb=mb, mr=16, dt=2.4e-4))).summary()["bridge_midspan_moment_max"]
-             for mb in (3, 8, 16)]
+    by_mb = [simulate(sc.replace(solver=SolverParams(mb=mb, mr=16, dt=2.4e-4)), static=False
+                      ).summary()["bridge_midspan_moment_max"] for mb in (3, 8, 16)]
     assert abs(by_mb[1] / by_mb[2] - 1) < abs(by_mb[0] / by_mb[2] - 1) < 0.1

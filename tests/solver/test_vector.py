@@ -560,6 +560,7 @@ def test_the_removed_backend_keyword_is_refused_by_name(value):
     assert env.solver is None and env.render_mode == "rgb_array" and "backend" not in env.config
 
 
+@pytest.mark.slow  # (on a fresh cache numba compiles the parallel interval for this test alone)
 def test_parallel_vector_env_equals_serial():
     """Chunks of envs on numba's threads: bit-identical to the serial compiled interval."""
     kw = dict(speed_range=(85.0, 90.0))
